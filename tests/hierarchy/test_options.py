@@ -9,6 +9,7 @@ import pytest
 
 import dexgrip
 from dexgrip.agents import SarsaLambda
+from dexgrip.envs.scripted import SCRIPTS
 from dexgrip.hierarchy.options import (
     SKILL_ACTION_SPACE,
     SKILL_OBSERVATION_SPACE,
@@ -22,7 +23,7 @@ def test_hand_coded_set_is_in_paper_order_with_cycle_aligned_stops() -> None:
     options = OptionSet.hand_coded()
     assert [o.skill for o in options] == list(dexgrip.SKILLS)
     lift, x_pos, right = options[0], options[1], options[5]
-    assert lift.min_steps == 10 and lift.quantum == 1
+    assert lift.min_steps == len(SCRIPTS["lift"].prefix) and lift.quantum == 1
     assert x_pos.quantum == 4 and x_pos.max_steps == 40
     assert right.quantum == 8 and right.max_steps == 40
     assert not x_pos.may_stop(3) and x_pos.may_stop(4)
@@ -35,7 +36,7 @@ def test_round_trip_of_a_mixed_folder(tmp_path: Path, make_agent_options) -> Non
     loaded = OptionSet.load(saved)
     assert [o.source for o in loaded] == ["hand_coded"] + ["agent"] * 7
     assert loaded[1].max_steps == 8
-    assert (loaded[0].min_steps, loaded[0].initiation) == (10, "down")
+    assert (loaded[0].min_steps, loaded[0].initiation) == (len(SCRIPTS["lift"].prefix), "down")
     assert loaded[2].initiation == "held" and not loaded[2].stop_at_home
     assert set(loaded.files) == set(dexgrip.SKILLS[1:])
 

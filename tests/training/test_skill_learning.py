@@ -207,7 +207,13 @@ def test_pause_tiebreak_only_touches_untried_pause_entries() -> None:
 
 def test_evaluate_skill_metrics_are_consistent() -> None:
     m = evaluate_skill(
-        "rotate_left", HandCodedSkill("rotate_left"), 3, seed=0, chain_prob=0.0, max_steps=15
+        "rotate_left",
+        HandCodedSkill("rotate_left"),
+        3,
+        seed=0,
+        warmup_steps=0,
+        chain_prob=0.0,
+        max_steps=15,
     )
     assert m.episodes == 3 and m.unit == "deg"
     assert 0.0 <= m.drop_rate <= 1.0 and 0.0 <= m.success_rate <= 1.0

@@ -2,24 +2,32 @@
 
 Each policy is an open-loop sequence of finger-pair actions ``(i, j)``: a ``prefix`` played once,
 then a ``cycle`` repeated. They were found on the default model by searching closed cycles (net
-level change zero) for the largest rotation per action without a drop, and are the paper's
-"hand-coded initial policies" of its future work. Degrees per action are in ``docs/skills.md``.
+level change zero) for a large rotation per action that never drops the ball, and are the
+paper's "hand-coded initial policies" of its future work. Degrees per action are in
+``docs/skills.md``.
 
 | skill | lateral modes | prefix | cycle |
 | --- | --- | --- | --- |
-| `lift` | twist, twist | bend x4, forward x4, backward, stretch | pause |
-| `rotate_x_pos` | shift, twist | - | (6,7) (2,7) (5,7) (1,7) |
-| `rotate_y_pos` | twist, shift | - | (7,6) (7,2) (7,5) (7,1) |
-| `rotate_x_neg` | shift, twist | - | (6,7) (1,7) (5,7) (2,7) |
-| `rotate_y_neg` | twist, shift | - | (7,6) (7,1) (7,5) (7,2) |
-| `rotate_right` | twist, twist | - | (2,7) (7,6) (7,1) (7,5) (1,7) (1,7) (7,2) (2,7) |
-| `rotate_left` | twist, twist | - | (1,7) (7,6) (7,2) (7,5) (2,7) (2,7) (7,1) (1,7) |
+| `lift` | twist, twist | bend x4, forward x3, stretch | pause |
+| `rotate_x_pos` | shift, twist | - | (6,4) (2,3) (5,6) (1,5) |
+| `rotate_y_pos` | twist, shift | - | (4,6) (3,2) (6,5) (5,1) |
+| `rotate_x_neg` | shift, twist | - | (6,4) (1,3) (5,6) (2,5) |
+| `rotate_y_neg` | twist, shift | - | (4,6) (3,1) (6,5) (5,2) |
+| `rotate_right` | twist, twist | - | (6,7) (1,7) (7,2) (1,6) (5,1) (2,7) (2,7) (7,5) |
+| `rotate_left` | twist, twist | - | (6,7) (2,7) (7,1) (2,6) (5,2) (1,7) (1,7) (7,5) |
 | `lower` | twist, twist | bend, backward, bend, backward x2, stretch x4 | pause |
 
-The x/y cycles stretch one pair (its tips slide out from under the ball), shift it sideways,
-bend it back under the ball and shift it back while it carries the ball: each cycle rolls the
-ball a few degrees about that pair's axis. The z cycles twist with one pair while the other
-loosens its grip by stretching, then swap.
+The x/y cycles stretch the rolling pair (its tips slide out from under the ball) while the
+holding pair swings back, shift the free pair sideways while the holding pair swings forward
+again, bend it back under the ball while the holding pair stretches, then shift it back, so it
+carries the ball, while the holding pair bends again: each cycle rolls the ball about the
+rolling pair's axis. The z cycles stretch one pair and turn it back two levels (the other pair
+holds and twists one level), grip with it and twist two levels while the other pair stretches
+and turns back, then grip again with both.
+
+Both were chosen by their results inside the high-level task (hand-coded high-level
+policy, 200 random starts: no drop), not only by degrees per action in isolation: faster
+candidates that release one pair while the other carries dropped the ball in 10-50% of tasks.
 """
 
 from __future__ import annotations
@@ -54,12 +62,12 @@ def _flip_lateral(cycle: tuple[Pair, ...]) -> tuple[Pair, ...]:
     return tuple((swap.get(i, i), swap.get(j, j)) for i, j in cycle)
 
 
-_TWIST_LEFT: tuple[Pair, ...] = ((1, 7), (7, 6), (7, 2), (7, 5), (2, 7), (2, 7), (7, 1), (1, 7))
-_ROLL_X_NEG: tuple[Pair, ...] = ((6, 7), (1, 7), (5, 7), (2, 7))
-_ROLL_Y_NEG: tuple[Pair, ...] = ((7, 6), (7, 1), (7, 5), (7, 2))
+_TWIST_LEFT: tuple[Pair, ...] = ((6, 7), (2, 7), (7, 1), (2, 6), (5, 2), (1, 7), (1, 7), (7, 5))
+_ROLL_X_NEG: tuple[Pair, ...] = ((6, 4), (1, 3), (5, 6), (2, 5))
+_ROLL_Y_NEG: tuple[Pair, ...] = tuple((j, i) for i, j in _ROLL_X_NEG)  # the pairs' roles swapped
 
 SCRIPTS: dict[str, Script] = {
-    "lift": Script(((5, 5),) * 4 + ((3, 3),) * 4 + ((4, 4), (6, 6)), ((7, 7),)),
+    "lift": Script(((5, 5),) * 4 + ((3, 3),) * 3 + ((6, 6),), ((7, 7),)),
     "rotate_x_pos": Script((), _flip_lateral(_ROLL_X_NEG)),
     "rotate_y_pos": Script((), _flip_lateral(_ROLL_Y_NEG)),
     "rotate_x_neg": Script((), _ROLL_X_NEG),
