@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import pytest
+
 import dexgrip
 from dexgrip.envs.actions import pair_to_action
+from dexgrip.envs.scripted import HandCodedSkill
 from dexgrip.hierarchy import Option, OptionSet, hand_coded_option
-from dexgrip.hierarchy.qualify import qualify_options
+from dexgrip.hierarchy.qualify import ExploringRulePolicy, qualify_options
 from dexgrip.hierarchy.rule import QuadrantRulePolicy
 from dexgrip.training.hierarchical import evaluate_orient
 
@@ -34,3 +37,44 @@ def test_rule_policy_is_a_strong_baseline() -> None:
     res = evaluate_orient(env, QuadrantRulePolicy(), 6, seed=21)
     env.close()
     assert res.success.mean() >= 5 / 6 and res.drops.sum() <= 1
+
+
+def test_exploring_rule_policy_only_picks_options_that_can_start() -> None:
+    mask = [0, 1, 0, 0, 1, 0, 0, 0]
+    always = ExploringRulePolicy(1.0, seed=0)
+    picks = {always.act(12, action_mask=mask) for _ in range(50)}
+    assert picks == {1, 4}
+    never = ExploringRulePolicy(0.0, seed=0)
+    rule = QuadrantRulePolicy()
+    assert all(never.act(s, action_mask=mask) == rule.act(s) for s in range(33))
+
+
+def test_exploring_rule_policy_rejects_a_bad_rate() -> None:
+    with pytest.raises(ValueError, match="explore"):
+        ExploringRulePolicy(1.5, seed=0)
+
+
+class PausingGait:
+    """A 'learned' twist that is the gait with a pause after every move: slower, as safe."""
+
+    def __init__(self, skill: str) -> None:
+        self.gait = HandCodedSkill(skill)
+        self.steps = 0
+
+    def reset(self) -> None:
+        self.gait.reset()
+        self.steps = 0
+
+    def act(self, obs: object, greedy: bool = True) -> int:
+        self.steps += 1
+        return self.gait.act(obs) if self.steps % 2 else pair_to_action(7, 7)
+
+
+def test_a_slower_skill_is_replaced_by_its_gait() -> None:
+    options = [hand_coded_option(s) for s in dexgrip.SKILLS]
+    i = dexgrip.SKILLS.index("rotate_right")
+    options[i] = Option("rotate_right", PausingGait("rotate_right"), quantum=16, max_steps=48)
+    chosen, report = qualify_options(OptionSet(options), episodes=6, seed=5)
+    (trial,) = report
+    assert trial.learned_low_level > trial.hand_low_level
+    assert not trial.kept_learned and chosen[i].source == "hand_coded"

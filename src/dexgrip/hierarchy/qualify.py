@@ -3,10 +3,17 @@
 A learned skill can be good from its own training starts and still drop the ball when it runs
 after another skill. The learned options are therefore tried, one skill at a time in paper
 order, in the hierarchy they will serve: the options accepted so far, hand-coded gaits for the
-rest, the hand-coded high-level policy (:class:`~dexgrip.hierarchy.rule.QuadrantRulePolicy`)
-choosing, on ``episodes`` random starts. A learned option is kept if it was used (the trial
-differs from the one before) and, with it, the ball was dropped no more often and the task
-succeeded at least as often as with the set accepted so far; otherwise its gait takes its
+rest, on ``episodes`` random starts, with the hand-coded high-level policy
+(:class:`~dexgrip.hierarchy.rule.QuadrantRulePolicy`) choosing, except that with probability
+``explore`` a uniformly random option that can start is run instead. High-level learning tries
+every option in every state it reaches, so a skill must also survive the sequences the rule
+never makes (measured: three learned skills that passed 10 rule-only trials without a drop
+then dropped the ball in 95% of the greedy high-level attempts after learning; with 30%
+random options they dropped it in 12-35% of 40 trials against 2.5% for the gaits).
+
+A learned option is kept if it was used (the trial differs from the one before) and, with it,
+the ball was dropped no more often, the task succeeded at least as often and needed no more
+low-level actions (median) than with the set accepted so far; otherwise its gait takes its
 place (the paper's "hand-coded initial policies"). Because each trial includes the skills
 accepted before it, interactions between learned skills are tested too (measured: skills
 accepted one by one against gaits only were each fine, but together dropped the ball in half
@@ -39,7 +46,28 @@ class Qualification:
     hand_low_level: float
 
 
-def _trial(options: OptionSet, episodes: int, seed: int, env_kwargs: dict[str, Any]) -> Any:
+class ExploringRulePolicy:
+    """The rule policy, but with probability ``explore`` a random option that can start."""
+
+    def __init__(self, explore: float, seed: int) -> None:
+        if not 0.0 <= explore <= 1.0:
+            raise ValueError(f"explore={explore!r} must be in [0, 1]")
+        self.explore = float(explore)
+        self.rule = QuadrantRulePolicy()
+        self.rng = np.random.default_rng(seed)
+
+    def act(self, obs: Any, greedy: bool = True, action_mask: Any = None) -> int:
+        if self.explore and self.rng.random() < self.explore:
+            allowed = np.arange(len(SKILLS))
+            if action_mask is not None:
+                allowed = np.flatnonzero(np.asarray(action_mask))
+            return int(self.rng.choice(allowed))
+        return self.rule.act(obs)
+
+
+def _trial(
+    options: OptionSet, episodes: int, seed: int, explore: float, env_kwargs: dict[str, Any]
+) -> Any:
     import gymnasium as gym
 
     from dexgrip.training.hierarchical import evaluate_orient
@@ -50,7 +78,7 @@ def _trial(options: OptionSet, episodes: int, seed: int, env_kwargs: dict[str, A
             option.policy.rng = np.random.default_rng(seed)
     env = gym.make("dexgrip/Orient-v0", options=options, **env_kwargs)
     try:
-        return evaluate_orient(env, QuadrantRulePolicy(), episodes, seed=seed)
+        return evaluate_orient(env, ExploringRulePolicy(explore, seed), episodes, seed=seed)
     finally:
         env.close()
 
@@ -58,8 +86,9 @@ def _trial(options: OptionSet, episodes: int, seed: int, env_kwargs: dict[str, A
 def qualify_options(
     learned: OptionSet,
     *,
-    episodes: int = 10,
+    episodes: int = 40,
     seed: int = 12345,
+    explore: float = 0.3,
     env_kwargs: dict[str, Any] | None = None,
     hand_overrides: dict[str, Any] | None = None,
 ) -> tuple[OptionSet, list[Qualification]]:
@@ -71,14 +100,14 @@ def qualify_options(
     kwargs = dict(env_kwargs or {})
     hand = OptionSet.hand_coded(**(hand_overrides or {}))
     chosen = list(hand)
-    base = _trial(OptionSet(chosen), episodes, seed, kwargs)
+    base = _trial(OptionSet(chosen), episodes, seed, explore, kwargs)
     report = []
     for i, skill in enumerate(SKILLS):
         option = learned[i]
         if option.source == "hand_coded":
             continue
         candidate = [option if j == i else o for j, o in enumerate(chosen)]
-        res = _trial(OptionSet(candidate), episodes, seed, kwargs)
+        res = _trial(OptionSet(candidate), episodes, seed, explore, kwargs)
         # a skill the baseline policy never chose leaves the trial unchanged: not exercised,
         # so not trusted (its gait stays)
         exercised = not np.array_equal(res.low_level_actions, base.low_level_actions)
@@ -86,6 +115,7 @@ def qualify_options(
             exercised
             and res.drops.sum() <= base.drops.sum()
             and res.success.mean() >= base.success.mean()
+            and np.median(res.low_level_actions) <= np.median(base.low_level_actions)
         )
         report.append(
             Qualification(

@@ -8,7 +8,7 @@ A config file has three tables; every key is optional (defaults below)::
     workers = 2               # processes that train skills in parallel
     checkpoint_every = 5      # high-level episodes between checkpoints
     skill_eval_episodes = 20  # greedy evaluation episodes per learned skill
-    qualify_episodes = 10     # high-level trials per learned skill against its gait (0 = keep all)
+    qualify_episodes = 40     # high-level trials per learned skill against its gait (0 = keep all)
 
     [orient]                  # dexgrip.training.hierarchical.OrientTrainingConfig (not seed)
     episodes = 50
@@ -67,12 +67,12 @@ RUN_DEFAULTS: dict[str, Any] = {
     "workers": 2,
     "checkpoint_every": 5,
     "skill_eval_episodes": 20,
-    "qualify_episodes": 10,
+    "qualify_episodes": 40,
 }
 
 #: The ``--quick`` preset: a few minutes on two cores.
 QUICK: dict[str, Any] = {
-    "run": {"skill_eval_episodes": 10, "qualify_episodes": 5},
+    "run": {"skill_eval_episodes": 10, "qualify_episodes": 20},
     "orient": {"episodes": 60, "eval_episodes": 30},
     "skill": {"time_budget_s": 30.0},
 }
@@ -113,7 +113,7 @@ class PipelineConfig:
     workers: int = 2
     checkpoint_every: int = 5
     skill_eval_episodes: int = 20
-    qualify_episodes: int = 10
+    qualify_episodes: int = 40
     orient: OrientTrainingConfig = field(default_factory=OrientTrainingConfig)
     skill: Mapping[str, Any] = field(default_factory=dict)
     per_skill: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
