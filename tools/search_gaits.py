@@ -1,0 +1,153 @@
+"""Search closed finger-pair cycles for the hand-coded tilt or twist gaits (docs/skills.md).
+
+python tools/search_gaits.py tilt|twist [--screen 400] [--finalists 20] [--tasks 60] [--seed 0]
+
+Stage 1 plays each candidate cycle alone (``rotate_x_neg`` for tilts, ``rotate_left`` for
+twists; two starts, 48 actions) and keeps those that never dropped the ball, ranked by degrees
+per action. Stage 2 runs the fastest ``--finalists`` as all four tilts (or both twists, the
+mirror images) inside the high-level task, with the hand-coded high-level policy
+(``QuadrantRulePolicy``) and the current gaits for the other skills, on ``--tasks`` random
+starts, and prints success, drops per task and the median low-level actions. Pick by stage 2:
+in isolation the fastest cycles often drop the ball once other skills have moved it.
+
+Candidates: a tilt cycle is pair 1's release-shift-grip-carry cycle (6, 1, 5, 2), optionally
+with a two-level stroke, paired with every net-zero sequence of pair-2 swings and bends; a
+twist cycle gives both pairs a release-turn-grip-twist cycle with one- or two-level strokes
+and pauses, in every phase. Stage 1 samples ``--screen`` of them (seeded).
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+from collections.abc import Iterator
+from multiprocessing import Pool
+
+import numpy as np
+
+import dexgrip.envs.scripted as scripted
+from dexgrip.envs.actions import pair_to_action
+from dexgrip.envs.skill_env import SkillEnv
+
+Cycle = tuple[tuple[int, int], ...]
+
+
+def _swap_pairs(cycle: Cycle) -> Cycle:
+    return tuple((j, i) for i, j in cycle)
+
+
+def _with_pauses(base: list[int], length: int) -> Iterator[tuple[int, ...]]:
+    for pauses in itertools.combinations(range(length), length - len(base)):
+        moves = iter(base)
+        yield tuple(7 if t in pauses else next(moves) for t in range(length))
+
+
+def tilt_candidates() -> list[Cycle]:
+    """Pair 1 rolls (x tilt); pair 2 holds with any net-zero swings and bends."""
+    pair1 = [(6, 1, 5, 2), (6, 1, 1, 5, 2, 2), (6, 1, 5, 2, 2, 1), (6, 6, 1, 5, 5, 2)]
+    out = []
+    for p1 in pair1:
+        for p2 in itertools.product((3, 4, 5, 6, 7), repeat=len(p1)):
+            balanced = p2.count(3) == p2.count(4) and p2.count(5) == p2.count(6)
+            if balanced and p2.count(7) >= len(p1) - 4:
+                out.append(tuple(zip(p1, p2, strict=True)))
+    return out
+
+
+def twist_candidates() -> list[Cycle]:
+    """Both pairs release, turn back, grip and twist (left = move 1), in every phase."""
+    out = set()
+    for length in (6, 8):
+        per_pair: set[tuple[int, ...]] = set()
+        for stroke in (1, 2):
+            for seq in _with_pauses([6] + [2] * stroke + [5] + [1] * stroke, length):
+                per_pair.update(seq[r:] + seq[:r] for r in range(length))
+        first = [s for s in per_pair if s[0] == 6]  # fix pair 1's phase
+        out.update(tuple(zip(a, b, strict=True)) for a in first for b in per_pair)
+    return sorted(out)
+
+
+def screen(args: tuple[str, Cycle]) -> tuple[Cycle, float, bool]:
+    """Degrees per action about the skill's axis (mean of two starts), and whether it dropped."""
+    skill, cycle = args
+    env = SkillEnv(skill)
+    turned, dropped, steps = 0.0, False, 48
+    try:
+        for seed in (0, 1):
+            env.reset(seed=seed)
+            for t in range(steps):
+                _, _, term, _, info = env.step(pair_to_action(*cycle[t % len(cycle)]))
+                turned += info["angle_change"]
+                if term:
+                    dropped = True
+                    break
+    finally:
+        env.close()
+    return cycle, turned / (2 * steps), dropped
+
+
+def in_task(args: tuple[str, Cycle, int]) -> tuple[Cycle, float, float, float]:
+    """Success rate, drops per task and median low-level actions inside the high-level task."""
+    kind, cycle, tasks = args
+    from dexgrip.hierarchy import OptionSet
+    from dexgrip.hierarchy.orient_env import OrientEnv
+    from dexgrip.hierarchy.rule import QuadrantRulePolicy
+
+    script = scripted.Script
+    mirror = scripted._flip_lateral
+    if kind == "tilt":
+        y = _swap_pairs(cycle)
+        scripted.SCRIPTS["rotate_x_neg"] = script((), cycle)
+        scripted.SCRIPTS["rotate_x_pos"] = script((), mirror(cycle))
+        scripted.SCRIPTS["rotate_y_neg"] = script((), y)
+        scripted.SCRIPTS["rotate_y_pos"] = script((), mirror(y))
+    else:
+        scripted.SCRIPTS["rotate_left"] = script((), cycle)
+        scripted.SCRIPTS["rotate_right"] = script((), mirror(cycle))
+    env = OrientEnv(OptionSet.hand_coded())
+    policy = QuadrantRulePolicy()
+    success = drops = 0
+    lengths = []
+    try:
+        for k in range(tasks):
+            obs, info = env.reset(seed=1000 + k)
+            for _ in range(50):
+                obs, _, term, _, info = env.step(policy.act(obs))
+                drops += int(info["dropped"])
+                if term:
+                    break
+            success += int(info["success"])
+            lengths.append(info["low_level_steps"])
+    finally:
+        env.close()
+    return cycle, success / tasks, drops / tasks, float(np.median(lengths))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("kind", choices=("tilt", "twist"))
+    parser.add_argument("--screen", type=int, default=400, help="candidates tried alone")
+    parser.add_argument("--finalists", type=int, default=20, help="tried inside the task")
+    parser.add_argument("--tasks", type=int, default=60, help="random starts per finalist")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--workers", type=int, default=2)
+    args = parser.parse_args()
+    skill = "rotate_x_neg" if args.kind == "tilt" else "rotate_left"
+    pool_of = tilt_candidates() if args.kind == "tilt" else twist_candidates()
+    rng = np.random.default_rng(args.seed)
+    picks = rng.permutation(len(pool_of))[: args.screen]
+    candidates = [pool_of[i] for i in picks]
+    with Pool(args.workers) as pool:
+        screened = pool.map(screen, [(skill, c) for c in candidates])
+        kept = sorted((r for r in screened if not r[2]), key=lambda r: -r[1])
+        print(f"stage 1: {len(kept)} of {len(candidates)} kept the ball ({skill}, 2 x 48 actions)")
+        finalists = [c for c, _, _ in kept[: args.finalists]]
+        speed = {c: v for c, v, _ in kept}
+        results = pool.map(in_task, [(args.kind, c, args.tasks) for c in finalists])
+    print(f"{'deg/act':>7} {'success':>7} {'drops':>6} {'median LL':>9}  cycle")
+    for cycle, success, drops, median in sorted(results, key=lambda r: (-r[1], r[2], r[3])):
+        print(f"{speed[cycle]:>7.2f} {success:>7.1%} {drops:>6.3f} {median:>9.1f}  {cycle}")
+
+
+if __name__ == "__main__":
+    main()
