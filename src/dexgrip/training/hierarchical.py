@@ -246,7 +246,7 @@ class OrientTrainingConfig:
         start: ``"rest"``, ``"grasp"`` or ``"mixed"`` start postures.
         reward: ``"per_step"`` (default: -1 per low-level step, so an option costs its
             duration) or ``"per_option"`` (the paper: -1 per high-level action). Measured with
-            hand-coded options, 60 episodes, 40 evaluation episodes: per_step 97.5% success,
+            first hand-coded gaits, 60 episodes, 40 evaluation episodes: per_step 97.5% success,
             median 9 / 82 actions; per_option 92.5%, 10.5 / 107.5 (docs/results.md).
         eval_episodes: greedy evaluation episodes on new random orientations.
         known_after: SMDPDynaQ only: tries before an option's model is trusted.
