@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 import dexgrip
@@ -78,3 +79,15 @@ def test_a_slower_skill_is_replaced_by_its_gait() -> None:
     (trial,) = report
     assert trial.learned_low_level > trial.hand_low_level
     assert not trial.kept_learned and chosen[i].source == "hand_coded"
+
+
+def test_rule_policy_over_the_gaits_needs_about_60_low_level_actions() -> None:
+    """The headline's floor (docs/results.md): the first gaits needed 95-101 here."""
+    import gymnasium as gym
+
+    env = gym.make("dexgrip/Orient-v0")
+    res = evaluate_orient(env, QuadrantRulePolicy(), 20, seed=21)
+    env.close()
+    assert res.success.all() and res.drops.sum() == 0
+    assert np.median(res.low_level_actions) <= 75
+    assert np.median(res.high_level_actions) <= 6
