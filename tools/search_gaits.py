@@ -1,6 +1,6 @@
 """Search closed finger-pair cycles for the hand-coded tilt or twist gaits (docs/skills.md).
 
-python tools/search_gaits.py tilt|twist [--screen 400] [--finalists 20] [--tasks 60] [--seed 0]
+python tools/search_gaits.py tilt|twist [--screen 2000] [--finalists 20] [--tasks 60] [--seed 0]
 
 Stage 1 plays each candidate cycle alone (``rotate_x_neg`` for tilts, ``rotate_left`` for
 twists; two starts, 48 actions) and keeps those that never dropped the ball, ranked by degrees
@@ -13,7 +13,8 @@ in isolation the fastest cycles often drop the ball once other skills have moved
 Candidates: a tilt cycle is pair 1's release-shift-grip-carry cycle (6, 1, 5, 2), optionally
 with a two-level stroke, paired with every net-zero sequence of pair-2 swings and bends; a
 twist cycle gives both pairs a release-turn-grip-twist cycle with one- or two-level strokes
-and pauses, in every phase. Stage 1 samples ``--screen`` of them (seeded).
+and pauses, in every phase. Stage 1 samples ``--screen`` of them (seeded; that is all 1,864
+tilt candidates and 2,000 of the 25,814 twists).
 """
 
 from __future__ import annotations
@@ -89,9 +90,11 @@ def screen(args: tuple[str, Cycle]) -> tuple[Cycle, float, bool]:
 def in_task(args: tuple[str, Cycle, int]) -> tuple[Cycle, float, float, float]:
     """Success rate, drops per task and median low-level actions inside the high-level task."""
     kind, cycle, tasks = args
+    import gymnasium as gym
+
     from dexgrip.hierarchy import OptionSet
-    from dexgrip.hierarchy.orient_env import OrientEnv
     from dexgrip.hierarchy.rule import QuadrantRulePolicy
+    from dexgrip.training.hierarchical import evaluate_orient
 
     script = scripted.Script
     mirror = scripted._flip_lateral
@@ -104,29 +107,19 @@ def in_task(args: tuple[str, Cycle, int]) -> tuple[Cycle, float, float, float]:
     else:
         scripted.SCRIPTS["rotate_left"] = script((), cycle)
         scripted.SCRIPTS["rotate_right"] = script((), mirror(cycle))
-    env = OrientEnv(OptionSet.hand_coded())
-    policy = QuadrantRulePolicy()
-    success = drops = 0
-    lengths = []
+    env = gym.make("dexgrip/Orient-v0", options=OptionSet.hand_coded())  # 50-action limit
     try:
-        for k in range(tasks):
-            obs, info = env.reset(seed=1000 + k)
-            for _ in range(50):
-                obs, _, term, _, info = env.step(policy.act(obs))
-                drops += int(info["dropped"])
-                if term:
-                    break
-            success += int(info["success"])
-            lengths.append(info["low_level_steps"])
+        res = evaluate_orient(env, QuadrantRulePolicy(), tasks, seed=1000)
     finally:
         env.close()
-    return cycle, success / tasks, drops / tasks, float(np.median(lengths))
+    median = float(np.median(res.low_level_actions))
+    return cycle, float(res.success.mean()), float(res.drops.sum() / tasks), median
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("kind", choices=("tilt", "twist"))
-    parser.add_argument("--screen", type=int, default=400, help="candidates tried alone")
+    parser.add_argument("--screen", type=int, default=2000, help="candidates tried alone")
     parser.add_argument("--finalists", type=int, default=20, help="tried inside the task")
     parser.add_argument("--tasks", type=int, default=60, help="random starts per finalist")
     parser.add_argument("--seed", type=int, default=0)
