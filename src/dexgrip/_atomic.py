@@ -1,7 +1,8 @@
 """Atomic file writes: a temporary file in the target folder, flushed, then ``os.replace``.
 
 A crash (even ``kill -9``) leaves the old file or the new one, never half a file. Used by every
-layer that writes (option manifests, run folders, skill metadata, figure CSVs).
+layer that writes (option manifests, run folders, skill metadata, figure CSVs). The reading
+side of their versioned JSON files is :func:`read_format_json`.
 """
 
 from __future__ import annotations
@@ -17,7 +18,13 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["atomic_write_bytes", "atomic_write_csv", "atomic_write_json", "atomic_write_text"]
+__all__ = [
+    "atomic_write_bytes",
+    "atomic_write_csv",
+    "atomic_write_json",
+    "atomic_write_text",
+    "read_format_json",
+]
 
 
 def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
@@ -84,3 +91,33 @@ def _csv_cell(v: Any) -> Any:
     if isinstance(v, float | np.floating):
         return repr(float(v))
     return v
+
+
+def read_format_json(
+    path: Path,
+    *,
+    fmt: str,
+    version: int,
+    what: str,
+    error: type[Exception],
+    fix: str = "",
+) -> dict[str, Any]:
+    """A JSON object whose ``format`` is ``fmt`` and ``format_version`` is ``version``.
+
+    Anything else raises ``error`` with one line naming ``path`` and ``what`` it should be
+    (``fix``, e.g. ``"; delete it"``, is appended).
+    """
+    from dexgrip._version import __version__
+
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise error(f"{path}: corrupt {what} ({exc}){fix}") from exc
+    if not isinstance(data, dict) or data.get("format") != fmt:
+        raise error(f"{path}: not a dexgrip {what}{fix}")
+    if data.get("format_version") != version:
+        raise error(
+            f"{path}: {what} format version {data.get('format_version')!r}, but this dexgrip "
+            f"({__version__}) reads version {version}{fix}"
+        )
+    return data

@@ -23,7 +23,6 @@ the SHA-256 recorded in its manifest.
 from __future__ import annotations
 
 import hashlib
-import json
 import os
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field, replace
@@ -33,7 +32,7 @@ from typing import Any, Protocol
 import numpy as np
 from gymnasium import spaces
 
-from dexgrip._atomic import atomic_write_json
+from dexgrip._atomic import atomic_write_json, read_format_json
 from dexgrip._version import __version__
 from dexgrip.agents import AgentFileError, load_agent
 from dexgrip.constants import N_ACTORS, SKILLS
@@ -256,17 +255,13 @@ class OptionSet(Sequence[Option]):
         path = folder / MANIFEST
         if not path.is_file():
             raise OptionSetError(f"{path}: no options manifest; save an OptionSet there first")
-        try:
-            manifest = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise OptionSetError(f"{path}: corrupt manifest ({exc})") from exc
-        if not isinstance(manifest, dict) or manifest.get("format") != MANIFEST_FORMAT:
-            raise OptionSetError(f"{path}: not a dexgrip options manifest")
-        if manifest.get("format_version") != MANIFEST_VERSION:
-            raise OptionSetError(
-                f"{path}: manifest format version {manifest.get('format_version')!r}, but this "
-                f"dexgrip ({__version__}) reads version {MANIFEST_VERSION}"
-            )
+        manifest = read_format_json(
+            path,
+            fmt=MANIFEST_FORMAT,
+            version=MANIFEST_VERSION,
+            what="manifest",
+            error=OptionSetError,
+        )
         entries = manifest.get("options")
         if not isinstance(entries, list):
             raise OptionSetError(f"{path}: manifest has no list of options")

@@ -37,6 +37,7 @@ from dexgrip._atomic import (
     atomic_write_csv,
     atomic_write_json,
     atomic_write_text,
+    read_format_json,
 )
 from dexgrip._version import __version__
 
@@ -216,15 +217,12 @@ class RunFolder:
 
     def check(self) -> dict[str, Any]:
         """Read ``run.json``; :class:`RunFolderError` if it is not a run of this format."""
-        meta = read_json(self.path / "run.json", "run metadata")
-        if not isinstance(meta, dict) or meta.get("format") != RUN_FORMAT:
-            raise RunFolderError(f"{self.path / 'run.json'}: not a dexgrip run folder")
-        if meta.get("format_version") != FORMAT_VERSION:
-            raise RunFolderError(
-                f"{self.path / 'run.json'}: run folder format {meta.get('format_version')!r}; "
-                f"this dexgrip reads {FORMAT_VERSION}"
-            )
-        return meta
+        path = self.path / "run.json"
+        if not path.is_file():
+            raise RunFolderError(f"{path}: run metadata not found")
+        return read_format_json(
+            path, fmt=RUN_FORMAT, version=FORMAT_VERSION, what="run folder", error=RunFolderError
+        )
 
     def write_meta(self, command: str, status: str, **extra: Any) -> None:
         """``run.json``."""
@@ -278,17 +276,14 @@ class RunFolder:
         if not path.exists():
             return None
         fix = f"delete {self.checkpoint_dir} to redo the high level, or rerun with --force"
-        try:
-            state = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise CheckpointError(f"{path}: corrupt checkpoint ({exc}); {fix}") from exc
-        if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
-            raise CheckpointError(f"{path}: not a dexgrip checkpoint; {fix}")
-        if state.get("format_version") != FORMAT_VERSION:
-            raise CheckpointError(
-                f"{path}: checkpoint format {state.get('format_version')!r}, this dexgrip reads "
-                f"{FORMAT_VERSION}; {fix}"
-            )
+        state = read_format_json(
+            path,
+            fmt=CHECKPOINT_FORMAT,
+            version=FORMAT_VERSION,
+            what="checkpoint",
+            error=CheckpointError,
+            fix=f"; {fix}",
+        )
         for key in ("agent_file", "step", "phase", "env_rng", "rows"):
             if key not in state:
                 raise CheckpointError(f"{path}: checkpoint lacks {key!r}; {fix}")
