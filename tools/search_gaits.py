@@ -33,10 +33,6 @@ from dexgrip.envs.skill_env import SkillEnv
 Cycle = tuple[tuple[int, int], ...]
 
 
-def _swap_pairs(cycle: Cycle) -> Cycle:
-    return tuple((j, i) for i, j in cycle)
-
-
 def _with_pauses(base: list[int], length: int) -> Iterator[tuple[int, ...]]:
     for pauses in itertools.combinations(range(length), length - len(base)):
         moves = iter(base)
@@ -96,17 +92,8 @@ def in_task(args: tuple[str, Cycle, int]) -> tuple[Cycle, float, float, float]:
     from dexgrip.hierarchy.rule import QuadrantRulePolicy
     from dexgrip.training.hierarchical import evaluate_orient
 
-    script = scripted.Script
-    mirror = scripted._flip_lateral
-    if kind == "tilt":
-        y = _swap_pairs(cycle)
-        scripted.SCRIPTS["rotate_x_neg"] = script((), cycle)
-        scripted.SCRIPTS["rotate_x_pos"] = script((), mirror(cycle))
-        scripted.SCRIPTS["rotate_y_neg"] = script((), y)
-        scripted.SCRIPTS["rotate_y_pos"] = script((), mirror(y))
-    else:
-        scripted.SCRIPTS["rotate_left"] = script((), cycle)
-        scripted.SCRIPTS["rotate_right"] = script((), mirror(cycle))
+    make = scripted.tilt_scripts if kind == "tilt" else scripted.twist_scripts
+    scripted.SCRIPTS.update(make(cycle))  # this worker's gaits; the others stay
     env = gym.make("dexgrip/Orient-v0", options=OptionSet.hand_coded())  # 50-action limit
     try:
         res = evaluate_orient(env, QuadrantRulePolicy(), tasks, seed=1000)

@@ -56,24 +56,36 @@ class Script:
         return pair_to_action(*self.cycle[(step - len(self.prefix)) % len(self.cycle)])
 
 
-def _flip_lateral(cycle: tuple[Pair, ...]) -> tuple[Pair, ...]:
+def flip_lateral(cycle: tuple[Pair, ...]) -> tuple[Pair, ...]:
     """The mirror gait: left and right swapped on both pairs (turns the other way)."""
     swap = {1: 2, 2: 1}
     return tuple((swap.get(i, i), swap.get(j, j)) for i, j in cycle)
 
 
-_TWIST_LEFT: tuple[Pair, ...] = ((6, 7), (2, 7), (7, 1), (2, 6), (5, 2), (1, 7), (1, 7), (7, 5))
-_ROLL_X_NEG: tuple[Pair, ...] = ((6, 4), (1, 3), (5, 6), (2, 5))
-_ROLL_Y_NEG: tuple[Pair, ...] = tuple((j, i) for i, j in _ROLL_X_NEG)  # the pairs' roles swapped
+def tilt_scripts(roll_x_neg: tuple[Pair, ...]) -> dict[str, Script]:
+    """All four tilt gaits from the ``rotate_x_neg`` cycle: the y tilts swap the pairs' roles,
+    the positive tilts are the mirror images."""
+    roll_y_neg = tuple((j, i) for i, j in roll_x_neg)
+    return {
+        "rotate_x_pos": Script((), flip_lateral(roll_x_neg)),
+        "rotate_y_pos": Script((), flip_lateral(roll_y_neg)),
+        "rotate_x_neg": Script((), roll_x_neg),
+        "rotate_y_neg": Script((), roll_y_neg),
+    }
+
+
+def twist_scripts(twist_left: tuple[Pair, ...]) -> dict[str, Script]:
+    """Both z gaits from the ``rotate_left`` cycle (``rotate_right`` is its mirror image)."""
+    return {
+        "rotate_right": Script((), flip_lateral(twist_left)),
+        "rotate_left": Script((), twist_left),
+    }
+
 
 SCRIPTS: dict[str, Script] = {
     "lift": Script(((5, 5),) * 4 + ((3, 3),) * 3 + ((6, 6),), ((7, 7),)),
-    "rotate_x_pos": Script((), _flip_lateral(_ROLL_X_NEG)),
-    "rotate_y_pos": Script((), _flip_lateral(_ROLL_Y_NEG)),
-    "rotate_x_neg": Script((), _ROLL_X_NEG),
-    "rotate_y_neg": Script((), _ROLL_Y_NEG),
-    "rotate_right": Script((), _flip_lateral(_TWIST_LEFT)),
-    "rotate_left": Script((), _TWIST_LEFT),
+    **tilt_scripts(((6, 4), (1, 3), (5, 6), (2, 5))),
+    **twist_scripts(((6, 7), (2, 7), (7, 1), (2, 6), (5, 2), (1, 7), (1, 7), (7, 5))),
     "lower": Script(((5, 5), (4, 4), (5, 5), (4, 4), (4, 4)) + ((6, 6),) * 4, ((7, 7),)),
 }
 
