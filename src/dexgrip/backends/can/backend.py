@@ -190,6 +190,8 @@ class CanBackend(Backend):
         self._positions = np.full(N_ACTORS, np.nan)
         self._finger_echo = [-1] * N_FINGERS
         self._finger_burst = [-1] * N_FINGERS
+        # CounterEcho of the last status frame before each finger's latest frame (reset checks)
+        self._finger_after_echo: list[int | None] = [None] * N_FINGERS
         self._finger_status = [0] * N_FINGERS
         self._bursts = 0  # ControllerStatus frames received (duplicates not counted)
         self._fingers_since_status = 0
@@ -382,7 +384,10 @@ class CanBackend(Backend):
                     st is not None
                     and int(st["CounterEcho"]) == counter
                     and int(st["State"]) == ControllerState.READY
-                    and all(b == self._bursts for b in self._finger_burst)  # post-reset fingers
+                    and all(b == self._bursts for b in self._finger_burst)
+                    # fingers sent after the reset: received after a status that echoed it (the
+                    # burst before a reversed reset burst would otherwise pass as post-reset)
+                    and all(e == counter for e in self._finger_after_echo)
                 ):
                     break
                 remaining = deadline - time.monotonic()
@@ -654,6 +659,9 @@ class CanBackend(Backend):
                 self._finger_echo[f] = int(s["CounterEcho"])
                 self._finger_status[f] = int(s["Status"])
                 self._finger_burst[f] = self._bursts + 1  # belongs to the next status frame
+                self._finger_after_echo[f] = (
+                    None if self._status is None else int(self._status["CounterEcho"])
+                )
                 self._fingers_since_status += 1
             elif fid == FrameId.CONTROLLER_STATUS:
                 if s == self._status and self._fingers_since_status == 0:

@@ -18,7 +18,9 @@ Clock modes:
   (the paper: the real gripper is ~20x slower than its simulation), ``s=0.05`` 20x faster.
 
 In both modes the latest burst is re-sent every ``refresh_period`` wall seconds when no tick
-happened, so feedback stays readable (and lost frames are replaced) while the PC computes.
+happened, so feedback stays readable (and lost frames are replaced) while the PC computes;
+not while a lock-step command set is being assembled (at most ``assembly_timeout``), whose
+fingers already echo the new counter before its tick has moved them.
 
 Controller-side watchdog: in ``ACTIVE``, no command frame for ``command_timeout`` wall seconds,
 or (once one was seen) no PC heartbeat for ``heartbeat_timeout``, trips it: state ``HOLD`` (the
@@ -285,11 +287,13 @@ class SimulatedController:
         return math.inf if scale is None else self.dt * scale
 
     def _next_due(self, now: float) -> float:
-        due = min(self._next_heartbeat, self._last_burst_wall + self.config.refresh_period)
+        due = self._next_heartbeat
         if self.config.time_scale is not None:
             due = min(due, self._next_tick)
         if self._pending is not None:
             due = min(due, self._pending_since + self.config.assembly_timeout)
+        else:  # no refresh while a lock-step command set is assembled (see _service)
+            due = min(due, self._last_burst_wall + self.config.refresh_period)
         return due
 
     def _service(self, now: float) -> None:
@@ -332,7 +336,10 @@ class SimulatedController:
             if self._next_tick < now:  # fell behind (slow physics): do not try to catch up
                 self.stats["late_ticks"] += 1
                 self._next_tick = now + self._tick_wall()
-        if now - self._last_burst_wall >= cfg.refresh_period:
+        # A refresh while a lock-step set is assembled would pair fingers that already echo the
+        # new counter with positions from before its tick: a PC that sees the burst reordered
+        # (status first) could take those positions as the new command's result.
+        if self._pending is None and now - self._last_burst_wall >= cfg.refresh_period:
             self._send_burst()
             self.stats["refresh_bursts"] += 1
         if now >= self._next_heartbeat:
