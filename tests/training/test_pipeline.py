@@ -32,6 +32,8 @@ SUMMARY_KEYS = {
     "drop_rate",
     "wall_seconds",
     "stable_after",
+    "robust_after",
+    "greedy_checks",
 }
 
 
@@ -98,7 +100,8 @@ def test_resume_after_sigkill_ends_like_an_uninterrupted_run(tmp_path: Path) -> 
     b = json.loads((run_dir / "summary.json").read_text())
     assert SUMMARY_KEYS <= a.keys()
     assert _comparable(a) == _comparable(b)
-    for name in ("orient_train.csv", "orient_eval.csv"):
+    assert a["greedy_checks"] == 2  # after training episodes 2 and 4 of 5
+    for name in ("orient_train.csv", "orient_eval.csv", "orient_checks.csv"):
         assert (ref_dir / "curves" / name).read_text() == (run_dir / "curves" / name).read_text()
     _same_npz(ref_dir / "orient_agent.npz", run_dir / "orient_agent.npz")
     assert json.loads((run_dir / "run.json").read_text())["status"] == "done"

@@ -196,6 +196,7 @@ def run_trial(trial: dict[str, Any], spec: dict[str, Any], folder: str) -> dict[
                 "median_high_level_actions",
                 "median_low_level_actions",
                 "drop_rate",
+                "robust_after",
                 "stable_after",
             )
         }
@@ -280,7 +281,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         bar.close()
     rows.sort(key=lambda r: r["folder"])
     columns = list(dict.fromkeys(k for r in rows for k in r))
-    atomic_write_csv(out / "sweep.csv", columns, ([r.get(c, "") for c in columns] for r in rows))
+    cells = ([("" if r.get(c) is None else r[c]) for c in columns] for r in rows)
+    atomic_write_csv(out / "sweep.csv", columns, cells)
     atomic_write_json(out / "sweep.json", rows)
     metric = "success_rate" if spec.get("orient") else "final_reward_per_step"
     for r in sorted(rows, key=lambda r: -(r.get(metric) or float("-inf"))):

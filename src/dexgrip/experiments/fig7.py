@@ -8,7 +8,7 @@ pipeline's defaults of :class:`~dexgrip.training.hierarchical.OrientTrainingConf
 run folder ``OUT_DIR/seed-N``, run in parallel processes. Writes ``fig7.csv`` (long format:
 seed, episode, high- and low-level actions, drops, success), ``fig7.png`` (each seed thin, the
 mean over seeds thick) and ``fig7.json`` (per seed: episodes until the greedy policy was
-stable, median actions of the last 10 episodes, greedy evaluation results).
+robust and until it was stable, median actions of the last 10 episodes, greedy evaluation results).
 """
 
 from __future__ import annotations
@@ -99,7 +99,9 @@ def run_fig7(
             )
         sm = summaries[s]
         per_seed[str(s)] = {
+            "robust_after": sm["robust_after"],
             "stable_after": sm["stable_after"],
+            "last_policy_change": sm["last_policy_change"],
             "median_high_level_actions_last10": float(np.median(c["high_level_actions"][-10:])),
             "median_low_level_actions_last10": float(np.median(c["low_level_actions"][-10:])),
             "eval": {

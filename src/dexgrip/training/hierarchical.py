@@ -7,8 +7,10 @@ actions, low-level actions, drops and success.
 
 from __future__ import annotations
 
+import copy
 import inspect
-from collections.abc import Callable
+import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -229,6 +231,57 @@ def evaluate_orient(
     return _loop(env, agent, episodes, seed=seed, learn=False, callback=callback)
 
 
+def check_greedy(
+    env: Any,
+    agent: Any,
+    episodes: int,
+    *,
+    seed: int | None,
+    min_success: float = 0.95,
+) -> tuple[int, int, float]:
+    """Run the greedy policy of a copy of ``agent`` (its tables and RNG stay untouched) for
+    ``episodes`` starts of ``env`` (the same starts for the same ``seed``); returns
+    ``(successes, attempts, median low-level actions of the attempts)``. It stops as soon as
+    more episodes failed than ``min_success`` allows, so a check of a bad policy is cheap
+    (``attempts < episodes`` then)."""
+    if episodes < 1:
+        raise ValueError(f"episodes must be >= 1, got {episodes}")
+    allowed_failures = episodes - math.ceil(min_success * episodes - 1e-9)
+    probe = copy.deepcopy(agent)
+    successes = failures = 0
+    low_level: list[int] = []
+    for i in range(episodes):
+        _, _, info = run_orient_episode(env, probe, learn=False, seed=seed if i == 0 else None)
+        low_level.append(int(info["low_level_steps"]))
+        if info["success"]:
+            successes += 1
+        else:
+            failures += 1
+            if failures > allowed_failures:
+                break
+    return successes, successes + failures, float(np.median(low_level))
+
+
+def robust_after(
+    checks: Sequence[Sequence[float]], episodes: int, min_success: float = 0.95
+) -> int | None:
+    """Training episodes after which every later check of the greedy policy succeeded in at
+    least ``min_success`` of its ``episodes`` starts (the paper's "robust after ~15
+    episodes"); ``None`` when the last check failed or there was none.
+
+    ``checks``: rows ``(training episodes done, successes, ...)``, as :func:`check_greedy`
+    gives them after the episode count.
+    """
+    needed = math.ceil(min_success * episodes - 1e-9)
+    first: int | None = None
+    for done, successes, *_ in checks:
+        if successes >= needed:
+            first = int(done) if first is None else first
+        else:
+            first = None
+    return first
+
+
 ORIENT_ALGORITHMS = ("SMDPDynaQ", "SMDPQLearning")
 
 
@@ -251,6 +304,9 @@ class OrientTrainingConfig:
         eval_episodes: greedy evaluation episodes on new random orientations.
         known_after: SMDPDynaQ only: tries before an option's model is trusted.
         margin: hysteresis (deg) of the on-top and heading-ok states (``OrientEnv``).
+        check_every: training episodes between checks of the greedy policy on fixed starts
+            (:func:`check_greedy`, for :func:`robust_after`); 0 = no checks.
+        check_episodes: starts per check (the same ones every time).
         seed: seed of the agent and the env.
     """
 
@@ -265,6 +321,8 @@ class OrientTrainingConfig:
     eval_episodes: int = 200
     known_after: int = 3
     margin: float = 5.0
+    check_every: int = 2
+    check_episodes: int = 20
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -272,6 +330,11 @@ class OrientTrainingConfig:
             raise ValueError(f"algorithm={self.algorithm!r} is not one of {ORIENT_ALGORITHMS}")
         if self.known_after < 1:
             raise ValueError(f"known_after={self.known_after} must be >= 1")
+        if self.check_every < 0 or self.check_episodes < 1:
+            raise ValueError(
+                f"check_every={self.check_every} must be >= 0 and "
+                f"check_episodes={self.check_episodes} >= 1"
+            )
         if self.episodes < 0 or self.eval_episodes < 0:
             raise ValueError(
                 f"episodes={self.episodes} and eval_episodes={self.eval_episodes} must be >= 0"

@@ -15,6 +15,9 @@
    frozen skill agents (used for greedy tie-breaks) and the per-episode rows are written
    atomically to ``checkpoint/``. Each env reset restores the simulator from a keyframe, so
    these states are all a resumed run needs to continue exactly where the killed one stood.
+   Every ``orient.check_every`` episodes a copy of the greedy policy is also run on
+   ``orient.check_episodes`` fixed starts (env seeded with ``seed + CHECK_SEED_OFFSET``;
+   :func:`~dexgrip.training.hierarchical.check_greedy`), for ``robust_after``.
 4. **Evaluate** the greedy policy on ``eval_episodes`` new random orientations (env reseeded
    with ``seed + EVAL_SEED_OFFSET``), checkpointed the same way.
 5. Write ``orient_agent.npz``, curves (CSV), plots (PNG) and ``summary.json``.
@@ -40,6 +43,7 @@ import numpy as np
 
 from dexgrip.constants import SKILLS
 from dexgrip.training.config import ConfigError, PipelineConfig, dump_toml, resolve
+from dexgrip.training.hierarchical import robust_after
 from dexgrip.training.run_folder import (
     RunFolder,
     RunFolderError,
@@ -55,6 +59,7 @@ from dexgrip.training.run_folder import (
 )
 
 __all__ = [
+    "CHECK_SEED_OFFSET",
     "EVAL_SEED_OFFSET",
     "ORIENT_COLUMNS",
     "SKILL_COLUMNS",
@@ -65,6 +70,8 @@ __all__ = [
 ]
 
 EVAL_SEED_OFFSET = 10_000
+CHECK_SEED_OFFSET = 20_000
+CHECK_COLUMNS = ("episode", "successes", "attempts", "median_low_level_actions")
 ORIENT_COLUMNS = (
     "episode",
     "high_level_actions",
@@ -432,12 +439,16 @@ def train_high_level(
     options: Any,
     *,
     quiet: bool = False,
-) -> tuple[Any, Any, Any, dict[str, float]]:
-    """Train and evaluate the high level with checkpoints; ``(agent, train, eval, timing)``."""
+) -> tuple[Any, Any, Any, list[list[Any]], dict[str, float]]:
+    """Train and evaluate the high level with checkpoints; ``(agent, train, eval, checks,
+    timing)`` (``checks``: rows of :data:`CHECK_COLUMNS`)."""
+    import copy
+
     from tqdm.auto import tqdm
 
     from dexgrip.agents import load_agent
     from dexgrip.training.hierarchical import (
+        check_greedy,
         evaluate_orient,
         make_orient_agent,
         make_orient_env,
@@ -448,8 +459,9 @@ def train_high_level(
     env = make_orient_env(options, oc)
     base = env.unwrapped
     agent = make_orient_agent(env, oc)
-    rows: dict[str, list[list[Any]]] = {"train": [], "eval": []}
-    timing = {"orient_train_seconds": 0.0, "evaluate_seconds": 0.0}
+    rows: dict[str, list[list[Any]]] = {"train": [], "eval": [], "checks": []}
+    timing = {"orient_train_seconds": 0.0, "evaluate_seconds": 0.0, "check_seconds": 0.0}
+    check_env = make_orient_env(options, oc) if oc.check_every else None
     state = folder.load_checkpoint()
     if state is not None:
         try:
@@ -460,7 +472,11 @@ def train_high_level(
             )
             base.np_random = set_rng_state(state["env_rng"])
             _restore_option_rngs(options, state["option_rngs"])
-            rows = {"train": list(state["rows"]["train"]), "eval": list(state["rows"]["eval"])}
+            rows = {
+                "train": list(state["rows"]["train"]),
+                "eval": list(state["rows"]["eval"]),
+                "checks": list(state["rows"].get("checks", [])),
+            }
             timing.update(state.get("timing", {}))
         except (KeyError, TypeError, ValueError) as exc:
             raise RunFolderError(
@@ -503,6 +519,15 @@ def train_high_level(
                     res = fn(env, agent, 1, seed=seed if i == 0 else None)
                     rows[phase].extend(_rows_of(res))
                     timing[key] += time.perf_counter() - t0
+                    if phase == "train" and check_env is not None and (i + 1) % oc.check_every == 0:
+                        t0 = time.perf_counter()
+                        # the check's own copy of the options: their generators stay untouched
+                        check_env.unwrapped.option_set = copy.deepcopy(base.option_set)
+                        result = check_greedy(
+                            check_env, agent, oc.check_episodes, seed=cfg.seed + CHECK_SEED_OFFSET
+                        )
+                        rows["checks"].append([i + 1, *result])
+                        timing["check_seconds"] += time.perf_counter() - t0
                     recent = rows[phase][-10:]
                     bar.set_postfix(
                         success=f"{np.mean([r[3] for r in recent]):.0%}",
@@ -519,7 +544,10 @@ def train_high_level(
             checkpoint()
     finally:
         env.close()
-    return agent, _episodes_from_rows(rows["train"]), _episodes_from_rows(rows["eval"]), timing
+        if check_env is not None:
+            check_env.close()
+    train, evaluation = _episodes_from_rows(rows["train"]), _episodes_from_rows(rows["eval"])
+    return agent, train, evaluation, [list(r) for r in rows["checks"]], timing
 
 
 # --- outputs ---------------------------------------------------------------------------------
@@ -599,12 +627,14 @@ def run_pipeline(
     if cfg.skills == "learned":
         skill_records = train_skills_into(folder, cfg, quiet=quiet)
     options = freeze_options(folder, cfg)
-    agent, train, evaluation, timing = train_high_level(folder, cfg, options, quiet=quiet)
+    agent, train, evaluation, checks, timing = train_high_level(folder, cfg, options, quiet=quiet)
 
     agent.save(folder.agent_path)
     folder.curves_dir.mkdir(exist_ok=True)
     _orient_csv(folder.curves_dir / "orient_train.csv", train)
     _orient_csv(folder.curves_dir / "orient_eval.csv", evaluation)
+    if checks:
+        atomic_write_csv(folder.curves_dir / "orient_checks.csv", CHECK_COLUMNS, checks)
     if skill_records:
         atomic_write_csv(
             folder.curves_dir / "skills.csv",
@@ -622,6 +652,7 @@ def run_pipeline(
     phases = (
         float(phase_timing.get("skills_phase_seconds", 0.0))
         + timing["orient_train_seconds"]
+        + timing.get("check_seconds", 0.0)
         + timing["evaluate_seconds"]
     )
     # a killed segment's time counts up to its last checkpoint (the phase timers are saved)
@@ -632,6 +663,8 @@ def run_pipeline(
         "median_low_level_actions": ev["median_low_level_actions"],
         "drop_rate": ev["drop_rate"],
         "wall_seconds": wall,
+        "robust_after": robust_after(checks, cfg.orient.check_episodes),
+        "greedy_checks": len(checks),
         "stable_after": train.stable_after,
         "last_policy_change": train.last_change,
         "eval_episodes": len(evaluation),
@@ -644,6 +677,7 @@ def run_pipeline(
             "skills_wall_seconds": float(phase_timing.get("skills_phase_seconds", 0.0)),
             "skills_train_seconds": {s: r["wall_seconds"] for s, r in skill_records.items()},
             "orient_train_seconds": timing["orient_train_seconds"],
+            "check_seconds": timing.get("check_seconds", 0.0),
             "evaluate_seconds": timing["evaluate_seconds"],
             "skills_env_steps": skills_steps,
             "orient_env_steps": orient_steps,
@@ -668,7 +702,9 @@ RESULT_KEYS = (
     "median_high_level_actions",
     "median_low_level_actions",
     "drop_rate",
+    "robust_after",
     "stable_after",
+    "last_policy_change",
     "wall_seconds",
 )
 PAPER = {
@@ -676,7 +712,9 @@ PAPER = {
     "median_high_level_actions": "~12",
     "median_low_level_actions": "~60",
     "drop_rate": "~0.005",
-    "stable_after": "~15",
+    "robust_after": "~15 (robust)",
+    "stable_after": "-",
+    "last_policy_change": "~50 (converged)",
     "wall_seconds": "36000 (hardware)",
 }
 
@@ -690,6 +728,8 @@ def summary_table(summary: Mapping[str, Any]) -> str:
             cell = f"{v:.1%}" if k == "success_rate" else f"{v:.3f}"
         elif isinstance(v, float):
             cell = f"{v:.1f}"
+        elif v is None and k == "robust_after":
+            cell = "never" if summary.get("greedy_checks") else "no checks"
         else:
             cell = str(v)
         lines.append(f"{k:<28} {cell:>12} {PAPER[k]:>18}")

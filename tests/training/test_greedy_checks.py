@@ -1,0 +1,93 @@
+"""Checks of the greedy high-level policy during training, and ``robust_after``."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from dexgrip.hierarchy.options import OptionSet
+from dexgrip.hierarchy.rule import QuadrantRulePolicy
+from dexgrip.training.hierarchical import check_greedy, robust_after
+
+
+class ScriptedOutcomes(gym.Env):
+    """One-step episodes whose success follows ``outcomes``; counts resets per seed."""
+
+    observation_space = gym.spaces.Discrete(1)
+    action_space = gym.spaces.Discrete(2)
+
+    def __init__(self, outcomes: list[bool]) -> None:
+        self.outcomes = outcomes
+        self.episode = 0
+        self.seeds: list[int | None] = []
+
+    def reset(self, *, seed: int | None = None, options: Any = None) -> tuple[int, dict]:
+        self.seeds.append(seed)
+        if seed is not None:
+            self.episode = 0
+        return 0, {}
+
+    def step(self, action: int) -> tuple[int, float, bool, bool, dict]:
+        success = self.outcomes[self.episode]
+        self.episode += 1
+        return 0, -1.0, True, False, {"success": success, "low_level_steps": 1, "drops": 0}
+
+
+class CountingAgent:
+    def __init__(self) -> None:
+        self.rng = np.random.default_rng(0)
+        self.calls = 0
+
+    def act(self, obs: Any, greedy: bool = False) -> int:
+        self.calls += 1
+        return int(self.rng.integers(2))
+
+
+def test_a_check_stops_once_the_threshold_is_out_of_reach() -> None:
+    env = ScriptedOutcomes([True, False, True, False, True] + [True] * 15)
+    agent = CountingAgent()
+    state = agent.rng.bit_generator.state
+    assert check_greedy(env, agent, 20, seed=7) == (2, 4, 1.0)  # 2 failures > the 1 allowed
+    assert env.seeds == [7, None, None, None]  # the same starts every check
+    assert agent.calls == 0 and agent.rng.bit_generator.state == state  # a copy acted
+
+
+def test_a_passing_check_runs_every_start() -> None:
+    env = ScriptedOutcomes([True] * 9 + [False] + [True] * 10)
+    assert check_greedy(env, CountingAgent(), 20, seed=0) == (19, 20, 1.0)
+    assert check_greedy(env, CountingAgent(), 10, seed=0, min_success=0.5) == (9, 10, 1.0)
+    with pytest.raises(ValueError, match="episodes must be >= 1"):
+        check_greedy(env, CountingAgent(), 0, seed=0)
+
+
+@pytest.mark.parametrize(
+    ("checks", "expected"),
+    [
+        ([], None),
+        ([(2, 20, 20)], 2),
+        ([(2, 1, 3), (4, 20, 20), (6, 19, 20), (8, 20, 20)], 4),
+        ([(2, 20, 20), (4, 18, 20), (6, 20, 20), (8, 20, 20)], 6),  # a relapse resets it
+        ([(2, 20, 20), (4, 20, 20), (6, 0, 2)], None),  # the last check failed
+    ],
+)
+def test_robust_after_is_the_start_of_the_last_passing_run(
+    checks: list[tuple[int, int, int]], expected: int | None
+) -> None:
+    assert robust_after(checks, 20) == expected
+
+
+def test_robust_after_threshold() -> None:
+    assert robust_after([(5, 10, 20)], 20, min_success=0.5) == 5
+    assert robust_after([(5, 9, 20)], 20, min_success=0.5) is None
+
+
+def test_the_rule_policy_passes_a_check_on_the_gripper() -> None:
+    env = gym.make("dexgrip/Orient-v0", options=OptionSet.hand_coded())
+    try:
+        successes, attempts, low_level = check_greedy(env, QuadrantRulePolicy(), 4, seed=3)
+        assert (successes, attempts) == (4, 4) and 30 <= low_level <= 120
+    finally:
+        env.close()
