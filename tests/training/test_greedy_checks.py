@@ -8,9 +8,10 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
+from dexgrip.agents.smdp import SMDPQLearning
 from dexgrip.hierarchy.options import OptionSet
 from dexgrip.hierarchy.rule import QuadrantRulePolicy
-from dexgrip.training.hierarchical import check_greedy, robust_after
+from dexgrip.training.hierarchical import check_greedy, robust_after, run_orient_episode
 
 
 class ScriptedOutcomes(gym.Env):
@@ -82,6 +83,29 @@ def test_robust_after_is_the_start_of_the_last_passing_run(
 def test_robust_after_threshold() -> None:
     assert robust_after([(5, 10, 20)], 20, min_success=0.5) == 5
     assert robust_after([(5, 9, 20)], 20, min_success=0.5) is None
+
+
+class NeverEnding(ScriptedOutcomes):
+    """An env without a time limit that never reaches the goal."""
+
+    def __init__(self) -> None:
+        super().__init__([])
+
+    def step(self, action: int) -> tuple[int, float, bool, bool, dict]:
+        info = {"success": False, "low_level_steps": 1, "drops": 0, "duration": 1}
+        return 0, -1.0, False, False, info
+
+
+def test_an_episode_without_a_time_limit_is_cut_at_max_steps() -> None:
+    env = NeverEnding()
+    ret, steps, info = run_orient_episode(env, CountingAgent(), learn=False, max_steps=7)
+    assert (ret, steps, info["success"]) == (-7.0, 7, False)
+    space = gym.spaces.Discrete(1), gym.spaces.Discrete(2)
+    agent = SMDPQLearning(*space, alpha=0.5, gamma=1.0, epsilon=0.0, seed=0)
+    _, steps, _ = run_orient_episode(env, agent, learn=True, max_steps=5)
+    assert steps == 5 and agent.q_values(0).max() < 0  # learned from the truncated episode
+    with pytest.raises(ValueError, match="max_steps must be >= 1"):
+        run_orient_episode(env, agent, learn=False, max_steps=0)
 
 
 def test_the_rule_policy_passes_a_check_on_the_gripper() -> None:

@@ -81,8 +81,9 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
     Terminates on success (target within ``top_tolerance`` (15 deg) of the top and heading within
     ``heading_tolerance`` (30 deg) while the ball is held) or when the ball is lost from the hand
     (the IR sensor stops seeing it). Truncates after ``max_episode_steps`` high-level actions
-    (registration default 50). A ball dropped back on the seat does not end the episode: it must
-    be lifted again.
+    (registration default 50); an ``OrientEnv`` built directly has no limit (the loops of
+    :mod:`dexgrip.training.hierarchical` then cut an episode at 1000). A ball dropped back on
+    the seat does not end the episode: it must be lifted again.
 
     ## Info
 

@@ -128,11 +128,16 @@ def run_orient_episode(
     learn: bool,
     seed: int | None = None,
     visited: set[int] | None = None,
+    max_steps: int = 1000,
 ) -> tuple[float, int, dict[str, Any]]:
     """One high-level episode; returns ``(return, high-level actions, last info)``.
 
-    ``visited``, if given, collects the observations the agent acted in.
+    ``visited``, if given, collects the observations the agent acted in. After ``max_steps``
+    high-level actions the episode is truncated even if the env did not end it (a guard for
+    an ``OrientEnv`` built directly, without the 50-action limit of ``gym.make``).
     """
+    if max_steps < 1:
+        raise ValueError(f"max_steps must be >= 1, got {max_steps}")
     obs, info = env.reset(seed=seed)
     if visited is not None:
         visited.add(int(obs))
@@ -154,6 +159,7 @@ def run_orient_episode(
     while True:
         obs, reward, terminated, truncated, info = env.step(action)
         steps += 1
+        truncated = bool(truncated) or (steps >= max_steps and not terminated)
         total += float(reward)
         if visited is not None:
             visited.add(int(obs))
