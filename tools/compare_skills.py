@@ -1,0 +1,56 @@
+"""Learned skills of a run folder against the hand-coded gaits, on the same evaluation starts.
+
+python tools/compare_skills.py RUN [--episodes 40]
+
+For each skill in ``RUN/skills`` (a ``dexgrip run`` with learned skills) both policies run
+``evaluate_skill`` from the skill's varied training starts (random warm-up levels, chained
+starts), with the seed and episode length the run used for its own evaluation. Prints a
+Markdown table: success, drops, progress per action (deg, or mm for lift/lower) and the
+paper's reward per step, each as learned / gait. These are the skills' own starts, not the
+high-level task: there the gaits start from the grasp posture, which their open-loop cycles
+assume (``options/qualification.json`` compares the two inside the task).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from dexgrip.agents import load_agent
+from dexgrip.constants import SKILLS
+from dexgrip.envs.scripted import HandCodedSkill
+from dexgrip.training.pipeline import EVAL_SEED_OFFSET
+from dexgrip.training.skills import evaluate_skill
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("run", type=Path, help="a run folder with learned skills")
+    parser.add_argument("--episodes", type=int, default=40)
+    args = parser.parse_args()
+    skills_dir = args.run / "skills"
+    if not skills_dir.is_dir():
+        parser.error(f"{skills_dir} does not exist: give a run made with learned skills")
+    print("| skill | success | drops | progress / action | reward / step |")
+    print("| --- | --- | --- | --- | --- |")
+    for skill in SKILLS:
+        record = json.loads((skills_dir / f"{skill}.json").read_text())
+        cfg = record["config"]
+        agent = load_agent(skills_dir / f"{skill}.npz")
+        kwargs = {"seed": cfg["seed"] + EVAL_SEED_OFFSET, "max_steps": cfg["max_steps"]}
+        learned = evaluate_skill(
+            skill, agent, args.episodes, observation=cfg["observation"], **kwargs
+        )
+        gait = evaluate_skill(skill, HandCodedSkill(skill), args.episodes, **kwargs)
+        print(
+            f"| `{skill}` | {learned.success_rate:.0%} / {gait.success_rate:.0%} "
+            f"| {learned.drop_rate:.0%} / {gait.drop_rate:.0%} "
+            f"| {learned.progress_per_action:.2f} / {gait.progress_per_action:.2f} "
+            f"| {learned.reward_per_step:.2f} / {gait.reward_per_step:.2f} |",
+            flush=True,
+        )
+
+
+if __name__ == "__main__":
+    main()
