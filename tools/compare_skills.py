@@ -3,8 +3,9 @@
 python tools/compare_skills.py RUN [--episodes 40]
 
 For each skill in ``RUN/skills`` (a ``dexgrip run`` with learned skills) both policies run
-``evaluate_skill`` from the skill's varied training starts (random warm-up levels, chained
-starts), with the seed and episode length the run used for its own evaluation. Prints a
+``evaluate_skill`` from its varied evaluation starts (random warm-up levels, chained starts;
+``evaluate_skill``'s defaults, as in the run's own evaluation), with the seed and episode
+length the run used. Prints a
 Markdown table: success, drops, progress per action (deg, or mm for lift/lower) and the
 paper's reward per step, each as learned / gait. These are the skills' own starts, not the
 high-level task: there the gaits start from the grasp posture, which their open-loop cycles

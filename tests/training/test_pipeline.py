@@ -100,7 +100,7 @@ def test_resume_after_sigkill_ends_like_an_uninterrupted_run(tmp_path: Path) -> 
     b = json.loads((run_dir / "summary.json").read_text())
     assert SUMMARY_KEYS <= a.keys()
     assert _comparable(a) == _comparable(b)
-    assert a["greedy_checks"] == 2  # after training episodes 2 and 4 of 5
+    assert a["greedy_checks"] == 3  # after training episodes 2, 4 and the last, 5
     for name in ("orient_train.csv", "orient_eval.csv", "orient_checks.csv"):
         assert (ref_dir / "curves" / name).read_text() == (run_dir / "curves" / name).read_text()
     _same_npz(ref_dir / "orient_agent.npz", run_dir / "orient_agent.npz")
@@ -200,6 +200,48 @@ def test_crash_during_evaluation_resumes_to_the_same_result(
         assert (tmp_path / "ref" / "curves" / name).read_text() == (
             tmp_path / "b" / "curves" / name
         ).read_text()
+
+
+def test_crash_during_training_resumes_with_the_same_greedy_checks(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from dexgrip.training.run_folder import RunFolder
+
+    cfg = resolve(
+        {
+            "run": {"skills": "hand-coded", "checkpoint_every": 1},
+            "orient": {"episodes": 4, "eval_episodes": 2, "check_every": 2, "check_episodes": 3},
+        }
+    )
+    ref = run_pipeline(tmp_path / "ref", cfg, quiet=True, plots=False)
+    assert ref["greedy_checks"] == 2
+    real = RunFolder.save_checkpoint
+    calls = {"n": 0}
+
+    def crash_after_third(self: RunFolder, state: dict, agent: object) -> Path:
+        path = real(self, state, agent)
+        calls["n"] += 1
+        if calls["n"] == 3:  # 3 training episodes and the check after episode 2 done
+            raise KeyboardInterrupt
+        return path
+
+    monkeypatch.setattr(RunFolder, "save_checkpoint", crash_after_third)
+    with pytest.raises(KeyboardInterrupt):
+        run_pipeline(tmp_path / "b", cfg, quiet=True, plots=False)
+    monkeypatch.setattr(RunFolder, "save_checkpoint", real)
+    state = json.loads((tmp_path / "b" / "checkpoint" / "state.json").read_text())
+    assert len(state["rows"]["train"]) == 3 and len(state["rows"]["checks"]) == 1
+    shutil.copytree(tmp_path / "b", tmp_path / "old")  # as if made before the checks existed
+    del state["rows"]["checks"]
+    (tmp_path / "old" / "checkpoint" / "state.json").write_text(json.dumps(state))
+    old = run_pipeline(tmp_path / "old", resume=True, quiet=True, plots=False)
+    assert old["robust_after"] is None and old["greedy_checks"] == 0  # no partial series
+    again = run_pipeline(tmp_path / "b", resume=True, quiet=True, plots=False)
+    assert _comparable(again) == _comparable(ref)
+    name = "orient_checks.csv"
+    assert (tmp_path / "ref" / "curves" / name).read_text() == (
+        tmp_path / "b" / "curves" / name
+    ).read_text()
 
 
 def test_skills_must_be_freezable_before_training() -> None:

@@ -71,7 +71,7 @@ __all__ = [
 
 EVAL_SEED_OFFSET = 10_000
 CHECK_SEED_OFFSET = 20_000
-CHECK_COLUMNS = ("episode", "successes", "attempts", "median_low_level_actions")
+CHECK_COLUMNS = ("episodes_done", "successes", "attempts", "median_low_level_actions")
 ORIENT_COLUMNS = (
     "episode",
     "high_level_actions",
@@ -461,7 +461,8 @@ def train_high_level(
     agent = make_orient_agent(env, oc)
     rows: dict[str, list[list[Any]]] = {"train": [], "eval": [], "checks": []}
     timing = {"orient_train_seconds": 0.0, "evaluate_seconds": 0.0, "check_seconds": 0.0}
-    check_env = make_orient_env(options, oc) if oc.check_every else None
+    check_env: Any = None
+    checks_on = oc.check_every > 0
     state = folder.load_checkpoint()
     if state is not None:
         try:
@@ -478,6 +479,14 @@ def train_high_level(
                 "checks": list(state["rows"].get("checks", [])),
             }
             timing.update(state.get("timing", {}))
+            if "checks" not in state["rows"] and len(rows["train"]) >= oc.check_every > 0:
+                checks_on = False  # a checkpoint from before the checks: a partial series
+                print(  # would make robust_after look earlier than it was
+                    f"{folder.checkpoint_dir}: made without greedy checks; resuming without "
+                    "them (robust_after = null)",
+                    file=sys.stderr,
+                    flush=True,
+                )
         except (KeyError, TypeError, ValueError) as exc:
             raise RunFolderError(
                 f"{folder.checkpoint_dir}: cannot resume from this checkpoint ({exc}); delete "
@@ -519,7 +528,10 @@ def train_high_level(
                     res = fn(env, agent, 1, seed=seed if i == 0 else None)
                     rows[phase].extend(_rows_of(res))
                     timing[key] += time.perf_counter() - t0
-                    if phase == "train" and check_env is not None and (i + 1) % oc.check_every == 0:
+                    due = checks_on and ((i + 1) % oc.check_every == 0 or i + 1 == total)
+                    if phase == "train" and due:
+                        if check_env is None:
+                            check_env = make_orient_env(options, oc)
                         t0 = time.perf_counter()
                         # the check's own copy of the options: their generators stay untouched
                         check_env.unwrapped.option_set = copy.deepcopy(base.option_set)
