@@ -57,6 +57,15 @@ def make_features(
     return feats
 
 
+def checked_weights(arrays: dict[str, np.ndarray], like: np.ndarray) -> np.ndarray:
+    """``arrays["weights"]`` of a loaded agent file as float64, if it has ``like``'s shape."""
+    w = arrays.get("weights")
+    if w is None or w.shape != like.shape or not np.issubdtype(w.dtype, np.floating):
+        got = None if w is None else (w.shape, str(w.dtype))
+        raise ValueError(f"weights must be float {like.shape}, got {got}")
+    return np.array(w, dtype=np.float64)
+
+
 class _SparseTrace:
     """Eligibility trace over the flat weight array, stored sparsely.
 
@@ -244,11 +253,7 @@ class LinearAgent(BaseAgent):
         return {"weights": self.weights}
 
     def _load_arrays(self, arrays: dict[str, np.ndarray]) -> None:
-        w = arrays.get("weights")
-        if w is None or w.shape != self.weights.shape or not np.issubdtype(w.dtype, np.floating):
-            got = None if w is None else (w.shape, str(w.dtype))
-            raise ValueError(f"weights must be float {self.weights.shape}, got {got}")
-        self.weights[...] = w
+        self.weights[...] = checked_weights(arrays, self.weights)
 
 
 class LinearSarsaLambda(LinearAgent):

@@ -37,7 +37,7 @@ from gymnasium import spaces
 
 from dexgrip.agents.base import BaseAgent
 from dexgrip.agents.features import SparseFeatures
-from dexgrip.agents.linear import make_features
+from dexgrip.agents.linear import checked_weights, make_features
 from dexgrip.agents.schedules import Schedule
 
 __all__ = ["LSPI", "FitResult", "Samples", "collect_samples", "lstdq"]
@@ -424,8 +424,4 @@ class LSPI(BaseAgent):
         return {"weights": self.weights}
 
     def _load_arrays(self, arrays: dict[str, np.ndarray]) -> None:
-        w = arrays.get("weights")
-        if w is None or w.shape != self.weights.shape or not np.issubdtype(w.dtype, np.floating):
-            got = None if w is None else (w.shape, str(w.dtype))
-            raise ValueError(f"weights must be float {self.weights.shape}, got {got}")
-        self.weights = np.array(w, dtype=np.float64)
+        self.weights = checked_weights(arrays, self.weights)
