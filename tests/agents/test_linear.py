@@ -13,7 +13,7 @@ from gymnasium import spaces
 from dexgrip.agents.base import load_agent
 from dexgrip.agents.features import RBFFeatures, TileCoder
 from dexgrip.agents.linear import LinearQLambda, LinearSarsaLambda
-from dexgrip.agents.persistence import SpaceMismatchError
+from dexgrip.agents.persistence import AgentFileError, SpaceMismatchError
 from dexgrip.training import train
 
 
@@ -231,6 +231,12 @@ def test_save_load_round_trip(tmp_path: Any) -> None:
         assert back.hyperparameters() == agent.hyperparameters()
         with pytest.raises(SpaceMismatchError):
             cls.load(path, action_space=spaces.Discrete(4))
+    with np.load(path, allow_pickle=False) as data:  # weights of the wrong shape
+        arrays = {k: data[k] for k in data.files}
+    arrays["weights"] = arrays["weights"][:, :5].copy()
+    np.savez(path, **arrays)
+    with pytest.raises(AgentFileError, match=r"weights must be float \(3, "):
+        load_agent(path)
 
 
 def test_memory_and_defaults() -> None:
