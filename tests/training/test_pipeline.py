@@ -166,10 +166,31 @@ def test_resume_refuses_another_config_and_foreign_folders(tmp_path: Path) -> No
         run_pipeline(tmp_path / "x", resume=True, quiet=True)
 
 
+def _crash_after_checkpoint(
+    n: int, out: Path, cfg: object, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Run the pipeline into ``out`` and interrupt it right after its ``n``-th checkpoint."""
+    from dexgrip.training.run_folder import RunFolder
+
+    real = RunFolder.save_checkpoint
+    calls = {"n": 0}
+
+    def crashing(self: RunFolder, state: dict, agent: object) -> Path:
+        path = real(self, state, agent)
+        calls["n"] += 1
+        if calls["n"] == n:
+            raise KeyboardInterrupt
+        return path
+
+    monkeypatch.setattr(RunFolder, "save_checkpoint", crashing)
+    with pytest.raises(KeyboardInterrupt):
+        run_pipeline(out, cfg, quiet=True, plots=False)
+    monkeypatch.setattr(RunFolder, "save_checkpoint", real)
+
+
 def test_crash_during_evaluation_resumes_to_the_same_result(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from dexgrip.training.run_folder import RunFolder
 
     cfg = resolve(
         {
@@ -178,20 +199,7 @@ def test_crash_during_evaluation_resumes_to_the_same_result(
         }
     )
     ref = run_pipeline(tmp_path / "ref", cfg, quiet=True, plots=False)
-    real = RunFolder.save_checkpoint
-    calls = {"n": 0}
-
-    def crash_after_fourth(self: RunFolder, state: dict, agent: object) -> Path:
-        path = real(self, state, agent)
-        calls["n"] += 1
-        if calls["n"] == 4:  # 2 training + 2 evaluation episodes done
-            raise KeyboardInterrupt
-        return path
-
-    monkeypatch.setattr(RunFolder, "save_checkpoint", crash_after_fourth)
-    with pytest.raises(KeyboardInterrupt):
-        run_pipeline(tmp_path / "b", cfg, quiet=True, plots=False)
-    monkeypatch.setattr(RunFolder, "save_checkpoint", real)
+    _crash_after_checkpoint(4, tmp_path / "b", cfg, monkeypatch)  # 2 training + 2 evaluation
     state = json.loads((tmp_path / "b" / "checkpoint" / "state.json").read_text())
     assert state["phase"] == "eval" and len(state["rows"]["eval"]) == 2
     again = run_pipeline(tmp_path / "b", resume=True, quiet=True, plots=False)
@@ -205,7 +213,6 @@ def test_crash_during_evaluation_resumes_to_the_same_result(
 def test_crash_during_training_resumes_with_the_same_greedy_checks(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from dexgrip.training.run_folder import RunFolder
 
     cfg = resolve(
         {
@@ -215,20 +222,7 @@ def test_crash_during_training_resumes_with_the_same_greedy_checks(
     )
     ref = run_pipeline(tmp_path / "ref", cfg, quiet=True, plots=False)
     assert ref["greedy_checks"] == 2
-    real = RunFolder.save_checkpoint
-    calls = {"n": 0}
-
-    def crash_after_third(self: RunFolder, state: dict, agent: object) -> Path:
-        path = real(self, state, agent)
-        calls["n"] += 1
-        if calls["n"] == 3:  # 3 training episodes and the check after episode 2 done
-            raise KeyboardInterrupt
-        return path
-
-    monkeypatch.setattr(RunFolder, "save_checkpoint", crash_after_third)
-    with pytest.raises(KeyboardInterrupt):
-        run_pipeline(tmp_path / "b", cfg, quiet=True, plots=False)
-    monkeypatch.setattr(RunFolder, "save_checkpoint", real)
+    _crash_after_checkpoint(3, tmp_path / "b", cfg, monkeypatch)  # 3 episodes, 1 check done
     state = json.loads((tmp_path / "b" / "checkpoint" / "state.json").read_text())
     assert len(state["rows"]["train"]) == 3 and len(state["rows"]["checks"]) == 1
     shutil.copytree(tmp_path / "b", tmp_path / "old")  # as if made before the checks existed
