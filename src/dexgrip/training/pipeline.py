@@ -30,6 +30,7 @@ resumes of learned skills).
 
 from __future__ import annotations
 
+import copy
 import multiprocessing
 import os
 import sys
@@ -442,8 +443,6 @@ def train_high_level(
 ) -> tuple[Any, Any, Any, list[list[Any]], dict[str, float]]:
     """Train and evaluate the high level with checkpoints; ``(agent, train, eval, checks,
     timing)`` (``checks``: rows of :data:`CHECK_COLUMNS`)."""
-    import copy
-
     from tqdm.auto import tqdm
 
     from dexgrip.agents import load_agent
