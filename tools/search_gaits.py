@@ -1,6 +1,7 @@
 """Search closed finger-pair cycles for the hand-coded tilt or twist gaits (docs/skills.md).
 
 python tools/search_gaits.py tilt|twist [--screen 2000] [--finalists 20] [--tasks 60] [--seed 0]
+python tools/search_gaits.py tilt --axis y   # the y tilts alone (pair roles swapped)
 
 Stage 1 plays each candidate cycle alone (``rotate_x_neg`` for tilts, ``rotate_left`` for
 twists; two starts, 48 actions) and keeps those that never dropped the ball, ranked by degrees
@@ -14,7 +15,9 @@ Candidates: a tilt cycle is pair 1's release-shift-grip-carry cycle (6, 1, 5, 2)
 with a two-level stroke, paired with every net-zero sequence of pair-2 swings and bends; a
 twist cycle gives both pairs a release-turn-grip-twist cycle with one- or two-level strokes
 and pauses, in every phase. Stage 1 samples ``--screen`` of them (seeded; that is all 1,864
-tilt candidates and 2,000 of the 25,814 twists).
+tilt candidates and 2,000 of the 25,814 twists). ``--axis y`` searches the y tilts on their
+own (``rotate_y_neg``, the same candidates with the pairs' roles swapped; stage 2 keeps the
+x tilts), since the model's y tilts are slower than its x tilts with the derived cycle.
 """
 
 from __future__ import annotations
@@ -64,6 +67,10 @@ def twist_candidates() -> list[Cycle]:
     return sorted(out)
 
 
+def _swap_pairs(cycle: Cycle) -> Cycle:
+    return tuple((j, i) for i, j in cycle)
+
+
 def screen(args: tuple[str, Cycle]) -> tuple[Cycle, float, bool]:
     """Degrees per action about the skill's axis (mean of two starts), and whether it dropped."""
     skill, cycle = args
@@ -84,7 +91,10 @@ def screen(args: tuple[str, Cycle]) -> tuple[Cycle, float, bool]:
 
 
 def in_task(args: tuple[str, Cycle, int]) -> tuple[Cycle, float, float, float]:
-    """Success rate, drops per task and median low-level actions inside the high-level task."""
+    """Success rate, drops per task and median low-level actions inside the high-level task.
+
+    ``kind``: ``"tilt"`` (all four tilts from an x cycle), ``"tilt_y"`` (the y tilts from a y
+    cycle) or ``"twist"``."""
     kind, cycle, tasks = args
     import gymnasium as gym
 
@@ -92,8 +102,11 @@ def in_task(args: tuple[str, Cycle, int]) -> tuple[Cycle, float, float, float]:
     from dexgrip.hierarchy.rule import QuadrantRulePolicy
     from dexgrip.training.hierarchical import evaluate_orient
 
-    make = scripted.tilt_scripts if kind == "tilt" else scripted.twist_scripts
-    scripted.SCRIPTS.update(make(cycle))  # this worker's gaits; the others stay
+    if kind == "tilt_y":
+        gaits = {k: v for k, v in scripted.tilt_scripts(_swap_pairs(cycle)).items() if "_y_" in k}
+    else:
+        gaits = (scripted.tilt_scripts if kind == "tilt" else scripted.twist_scripts)(cycle)
+    scripted.SCRIPTS.update(gaits)  # this worker's gaits; the others stay
     env = gym.make("dexgrip/Orient-v0", options=OptionSet.hand_coded())  # 50-action limit
     try:
         res = evaluate_orient(env, QuadrantRulePolicy(), tasks, seed=1000)
@@ -111,9 +124,13 @@ def main() -> None:
     parser.add_argument("--tasks", type=int, default=60, help="random starts per finalist")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--axis", choices=("x", "y"), default="x", help="tilt: which tilts")
     args = parser.parse_args()
-    skill = "rotate_x_neg" if args.kind == "tilt" else "rotate_left"
-    pool_of = tilt_candidates() if args.kind == "tilt" else twist_candidates()
+    kind = "tilt_y" if args.kind == "tilt" and args.axis == "y" else args.kind
+    skill = {"tilt": "rotate_x_neg", "tilt_y": "rotate_y_neg", "twist": "rotate_left"}[kind]
+    pool_of = twist_candidates() if kind == "twist" else tilt_candidates()
+    if kind == "tilt_y":
+        pool_of = [_swap_pairs(c) for c in pool_of]
     rng = np.random.default_rng(args.seed)
     picks = rng.permutation(len(pool_of))[: args.screen]
     candidates = [pool_of[i] for i in picks]
@@ -123,7 +140,7 @@ def main() -> None:
         print(f"stage 1: {len(kept)} of {len(candidates)} kept the ball ({skill}, 2 x 48 actions)")
         finalists = [c for c, _, _ in kept[: args.finalists]]
         speed = {c: v for c, v, _ in kept}
-        results = pool.map(in_task, [(args.kind, c, args.tasks) for c in finalists])
+        results = pool.map(in_task, [(kind, c, args.tasks) for c in finalists])
     print(f"{'deg/act':>7} {'success':>7} {'drops':>6} {'median LL':>9}  cycle")
     for cycle, success, drops, median in sorted(results, key=lambda r: (-r[1], r[2], r[3])):
         print(f"{speed[cycle]:>7.2f} {success:>7.1%} {drops:>6.3f} {median:>9.1f}  {cycle}")
