@@ -120,6 +120,37 @@ def test_sweep_orient(tmp_path: Path) -> None:
     assert (out / "sweep.csv").read_text().startswith("target,seed,alpha")
 
 
+def _error_line(argv: list[str], capsys: pytest.CaptureFixture[str]) -> str:
+    assert main(argv) == 2
+    return capsys.readouterr().err.strip().splitlines()[-1]
+
+
+def test_sweep_resume_runs_only_unfinished_trials(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "sw"
+    argv = ["sweep", "--orient", "--grid", "epsilon=0.1,0.2", "--episodes", "1"]
+    argv += ["--eval-episodes", "1", "--workers", "1", "--quiet", "--out", str(out)]
+    assert main(argv) == 0
+    kept = out / "trial-000" / "result.json"
+    row = json.loads(kept.read_text())
+    row["wall_seconds"] = -1.0  # a mark: a resumed sweep must not run this trial again
+    kept.write_text(json.dumps(row))
+    (out / "trial-001" / "result.json").unlink()  # as if killed during the second trial
+    resume = ["sweep", "--out", str(out), "--resume", "--workers", "1", "--quiet"]
+    assert main(resume) == 0
+    rows = json.loads((out / "sweep.json").read_text())
+    assert [r["epsilon"] for r in rows] == [0.1, 0.2]
+    assert rows[0]["wall_seconds"] == -1.0 and rows[1]["wall_seconds"] > 0
+    assert (out / "trial-001" / "result.json").is_file()
+    assert "drop --grid" in _error_line([*resume, "--grid", "alpha=0.3"], capsys)
+    none = ["sweep", "--out", str(tmp_path / "none"), "--resume"]
+    assert "not a sweep folder" in _error_line(none, capsys)
+    kept.write_text("{")
+    line = _error_line(resume, capsys)
+    assert "trial-000" in line and "damaged" in line and "delete it" in line
+
+
 def test_reproduce_timing_and_fig7(run_dir: Path, tmp_path: Path) -> None:
     out = tmp_path / "timing"
     assert main(["reproduce", "timing", "--run", str(run_dir), "--out", str(out)]) == 0

@@ -16,6 +16,7 @@ EPILOG = """examples:
       --grid alpha=0.1,0.3 --grid lam=0.5,0.9 --seeds 0,1,2 --episodes 300
   dexgrip sweep --orient --grid alpha=0.2,0.5 --grid epsilon=0.05,0.1 --seeds 0,1 --episodes 30
   dexgrip sweep --config sweep.toml --ray     # on a Ray cluster (pip install "dexgrip[ray]")
+  dexgrip sweep --out runs/sw --resume        # finish an interrupted sweep (same spec)
 
 sweep.toml:
   [sweep]
@@ -60,6 +61,11 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--options", type=Path, default=None, help="options folder (orient sweeps)")
     p.add_argument("--workers", type=positive_int, default=2, help="local processes (2)")
     p.add_argument("--ray", action="store_true", help="run the trials as Ray tasks")
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the sweep in --out with its stored spec; finished trials are kept",
+    )
     add_output_flags(p, out_help="sweep folder (default runs/sweep-<timestamp>)")
     p.set_defaults(func=cmd_sweep)
 
@@ -234,8 +240,48 @@ def run_trial(trial: dict[str, Any], spec: dict[str, Any], folder: str) -> dict[
     return row
 
 
+#: Flags that define the sweep (not allowed with --resume, which takes the stored spec).
+SPEC_FLAGS = ("skill", "orient", "config", "agents", "grid", "seeds", "episodes", "eval_episodes")
+
+
+def _resumed(out: Path | None, args: argparse.Namespace) -> tuple[dict[str, Any], list[Any]]:
+    """The stored spec and trials of the sweep in ``out`` (for ``--resume``)."""
+    given = ["--" + f.replace("_", "-") for f in SPEC_FLAGS if getattr(args, f, None) is not None]
+    if args.options is not None:
+        given.append("--options")
+    if given:
+        raise CliError(f"--resume takes the stored spec; drop {', '.join(given)}")
+    if out is None:
+        raise CliError("--resume needs --out, the folder of the sweep to continue")
+    path = out / "spec.json"
+    try:
+        stored = json.loads(path.read_text())
+        spec, trials = stored["spec"], stored["trials"]
+    except FileNotFoundError:
+        raise CliError(f"{path} not found: --out is not a sweep folder") from None
+    except (json.JSONDecodeError, KeyError, TypeError) as exc:
+        raise CliError(f"{path} is damaged ({exc}); start the sweep again with --force") from None
+    if not isinstance(trials, list) or trials != trials_of(spec):
+        raise CliError(f"{path}: its trials do not follow from its spec; start again with --force")
+    return spec, trials
+
+
+def _finished(trial: dict[str, Any], folder: str) -> dict[str, Any] | None:
+    """The stored result row of a finished trial, or None if it has not finished."""
+    path = Path(folder) / "result.json"
+    if not path.is_file():
+        return None
+    try:
+        row = json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise CliError(f"{path} is damaged ({exc}); delete it to run that trial again") from None
+    if not isinstance(row, dict) or any(row.get(k) != v for k, v in trial.items()):
+        raise CliError(f"{path} belongs to another trial; delete it to run this one again")
+    return row
+
+
 def cmd_sweep(args: argparse.Namespace) -> int:
-    """Run the sweep and write the table."""
+    """Run the sweep (or the unfinished trials of ``--resume``) and write the table."""
     from tqdm.auto import tqdm
 
     from dexgrip.training.run_folder import (
@@ -250,19 +296,34 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
         if importlib.util.find_spec("ray") is None:
             raise CliError('--ray needs Ray: pip install "dexgrip[ray]"')
-    spec = _spec(args)
-    trials = trials_of(spec)
-    out = args.out or default_run_dir(Path("runs") / "sweep")
-    RunFolder(out).prepare(force=args.force)
-    atomic_write_json(out / "spec.json", {"spec": spec, "trials": trials})
+    if args.resume:
+        if args.force:
+            raise CliError("--resume and --force contradict each other; give one")
+        spec, trials = _resumed(args.out, args)
+        out = args.out
+    else:
+        spec = _spec(args)
+        trials = trials_of(spec)
+        out = args.out or default_run_dir(Path("runs") / "sweep")
+        RunFolder(out).prepare(force=args.force)
+        atomic_write_json(out / "spec.json", {"spec": spec, "trials": trials})
     folders = [str(out / f"trial-{i:03d}") for i in range(len(trials))]
-    bar = tqdm(total=len(trials), desc="sweep", unit="trial", disable=args.quiet)
     rows: list[dict[str, Any]] = []
+    todo: list[tuple[dict[str, Any], str]] = []
+    for t, f in zip(trials, folders, strict=True):
+        row = _finished(t, f) if args.resume else None
+        if row is None:
+            todo.append((t, f))
+        else:
+            rows.append(row)
+    if args.resume:
+        echo(f"resuming {out}: {len(rows)} of {len(trials)} trials done, {len(todo)} to run")
+    bar = tqdm(total=len(trials), initial=len(rows), desc="sweep", unit="trial", disable=args.quiet)
     try:
         if args.ray:
-            rows = _run_ray(trials, spec, folders, bar)
+            rows += _run_ray([t for t, _ in todo], spec, [f for _, f in todo], bar)
         elif args.workers == 1:
-            for t, f in zip(trials, folders, strict=True):
+            for t, f in todo:
                 rows.append(run_trial(t, spec, f))
                 bar.update(1)
         else:
@@ -271,9 +332,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
             ctx = multiprocessing.get_context("spawn")
             with ProcessPoolExecutor(max_workers=args.workers, mp_context=ctx) as pool:
-                futs = [
-                    pool.submit(run_trial, t, spec, f) for t, f in zip(trials, folders, strict=True)
-                ]
+                futs = [pool.submit(run_trial, t, spec, f) for t, f in todo]
                 for fut in as_completed(futs):
                     rows.append(fut.result())
                     bar.update(1)
