@@ -241,14 +241,22 @@ def run_trial(trial: dict[str, Any], spec: dict[str, Any], folder: str) -> dict[
 
 
 #: Flags that define the sweep (not allowed with --resume, which takes the stored spec).
-SPEC_FLAGS = ("skill", "orient", "config", "agents", "grid", "seeds", "episodes", "eval_episodes")
+SPEC_FLAGS = (
+    "skill",
+    "orient",
+    "config",
+    "agents",
+    "grid",
+    "seeds",
+    "episodes",
+    "eval_episodes",
+    "options",
+)
 
 
 def _resumed(out: Path | None, args: argparse.Namespace) -> tuple[dict[str, Any], list[Any]]:
     """The stored spec and trials of the sweep in ``out`` (for ``--resume``)."""
     given = ["--" + f.replace("_", "-") for f in SPEC_FLAGS if getattr(args, f, None) is not None]
-    if args.options is not None:
-        given.append("--options")
     if given:
         raise CliError(f"--resume takes the stored spec; drop {', '.join(given)}")
     if out is None:
