@@ -252,20 +252,22 @@ def check_greedy(
     (``attempts < episodes`` then)."""
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
-    allowed_failures = episodes - math.ceil(min_success * episodes - 1e-9)
-    probe = copy.deepcopy(agent)
-    successes = failures = 0
-    low_level: list[int] = []
-    for i in range(episodes):
-        _, _, info = run_orient_episode(env, probe, learn=False, seed=seed if i == 0 else None)
-        low_level.append(int(info["low_level_steps"]))
-        if info["success"]:
-            successes += 1
-        else:
-            failures += 1
-            if failures > allowed_failures:
-                break
-    return successes, successes + failures, float(np.median(low_level))
+    allowed_failures = episodes - _successes_needed(min_success, episodes)
+    failures = 0
+
+    def stop_when_out_of_reach(stats: OrientEpisodeStats) -> bool:
+        nonlocal failures
+        failures += not stats.success
+        return failures <= allowed_failures
+
+    res = evaluate_orient(
+        env, copy.deepcopy(agent), episodes, seed=seed, callback=stop_when_out_of_reach
+    )
+    return int(res.success.sum()), len(res), float(np.median(res.low_level_actions))
+
+
+def _successes_needed(min_success: float, episodes: int) -> int:
+    return math.ceil(min_success * episodes - 1e-9)  # 0.95 * 20 is 19.000000000000004
 
 
 def robust_after(
@@ -278,7 +280,7 @@ def robust_after(
     ``checks``: rows ``(training episodes done, successes, ...)``, as :func:`check_greedy`
     gives them after the episode count.
     """
-    needed = math.ceil(min_success * episodes - 1e-9)
+    needed = _successes_needed(min_success, episodes)
     first: int | None = None
     for done, successes, *_ in checks:
         if successes >= needed:

@@ -558,7 +558,7 @@ def train_high_level(
         if check_env is not None:
             check_env.close()
     train, evaluation = _episodes_from_rows(rows["train"]), _episodes_from_rows(rows["eval"])
-    return agent, train, evaluation, [list(r) for r in rows["checks"]], timing
+    return agent, train, evaluation, rows["checks"], timing
 
 
 # --- outputs ---------------------------------------------------------------------------------
@@ -663,7 +663,7 @@ def run_pipeline(
     phases = (
         float(phase_timing.get("skills_phase_seconds", 0.0))
         + timing["orient_train_seconds"]
-        + timing.get("check_seconds", 0.0)
+        + timing["check_seconds"]
         + timing["evaluate_seconds"]
     )
     # a killed segment's time counts up to its last checkpoint (the phase timers are saved)
@@ -688,7 +688,7 @@ def run_pipeline(
             "skills_wall_seconds": float(phase_timing.get("skills_phase_seconds", 0.0)),
             "skills_train_seconds": {s: r["wall_seconds"] for s, r in skill_records.items()},
             "orient_train_seconds": timing["orient_train_seconds"],
-            "check_seconds": timing.get("check_seconds", 0.0),
+            "check_seconds": timing["check_seconds"],
             "evaluate_seconds": timing["evaluate_seconds"],
             "skills_env_steps": skills_steps,
             "orient_env_steps": orient_steps,
