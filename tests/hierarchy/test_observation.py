@@ -11,6 +11,7 @@ from dexgrip.hierarchy.observation import (
     _quadrant,
     finite_euler,
 )
+from dexgrip.rotations import quat_to_euler
 
 OBS = HighLevelObserver()
 
@@ -73,6 +74,39 @@ def test_quadrant_boundaries_are_diagonals() -> None:
     assert [_quadrant(a) for a in (44.9, 45.1, 134.9, 135.1, -135.1, -44.9)] == [4, 1, 1, 2, 2, 4]
 
 
+def facing(azimuth: float, elevation: float) -> np.ndarray:
+    """Euler angles (rad) that turn the logo (ball +z) to ``azimuth``/``elevation`` (deg)."""
+    az, el = math.radians(azimuth), math.radians(elevation)
+    target = np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
+    axis = np.cross([0.0, 0.0, 1.0], target)
+    axis /= np.linalg.norm(axis)
+    half = math.acos(target[2]) / 2
+    return quat_to_euler(np.concatenate(([math.cos(half)], math.sin(half) * axis)))
+
+
+def test_facing_helper_points_the_logo() -> None:
+    state = OBS.observe(0.09, facing(50.0, 20.0))
+    assert state.azimuth == pytest.approx(50.0) and state.elevation == pytest.approx(20.0)
+
+
+def test_quadrants_have_hysteresis_past_the_diagonal() -> None:
+    """A target stays in its quadrant until quadrant_margin (10 deg) past the diagonal."""
+    obs = HighLevelObserver(quadrant_margin=10.0)
+    assert obs.observe(0.09, facing(50.0, 20.0)).orientation == "q1_high"  # fresh: diagonals
+    in_q4 = obs.observe(0.09, facing(30.0, -20.0))
+    assert in_q4.orientation == "q4_low"
+    kept = obs.observe(0.09, facing(54.0, 20.0), previous=in_q4)
+    assert kept.orientation == "q4_high"  # quadrant kept, hemisphere updated
+    assert obs.observe(0.09, facing(56.0, 20.0), previous=kept).orientation == "q1_high"
+    assert obs.observe(0.09, facing(-54.0, 20.0), previous=kept).orientation == "q4_high"
+    assert obs.observe(0.09, facing(-56.0, 20.0), previous=kept).orientation == "q3_high"
+    # from on top the quadrant is read afresh; without a margin the diagonals decide alone
+    on_top = obs.observe(0.09, (0.0, 0.0, 0.0))
+    assert obs.observe(0.09, facing(50.0, 60.0), previous=on_top).orientation == "q1_high"
+    assert OBS.quadrant_margin == 0.0  # the default: the diagonals decide alone
+    assert OBS.observe(0.09, facing(46.0, 20.0), previous=in_q4).orientation == "q1_high"
+
+
 def test_nan_orientation_keeps_the_last_valid_reading() -> None:
     last = np.array([0.1, 0.2, 0.3])
     e, glitch = finite_euler([np.nan, 0, 0], last)
@@ -86,3 +120,6 @@ def test_bad_thresholds() -> None:
         HighLevelObserver(gamma=0.2)
     with pytest.raises(ValueError, match="top_tolerance"):
         HighLevelObserver(top_tolerance=0.0)
+    for bad in (-1.0, 45.0):
+        with pytest.raises(ValueError, match="quadrant_margin"):
+            HighLevelObserver(quadrant_margin=bad)

@@ -50,6 +50,17 @@ def test_rule_policy_over_hand_coded_options_succeeds() -> None:
     env.close()
 
 
+def test_margins_reach_the_observer_from_the_training_config() -> None:
+    from dexgrip.training.hierarchical import OrientTrainingConfig, make_orient_env
+
+    env = make_orient_env(None, OrientTrainingConfig(margin=3.0, quadrant_margin=10.0))
+    observer = env.unwrapped.observer
+    assert (observer.margin, observer.quadrant_margin) == (3.0, 10.0)
+    env.close()
+    with pytest.raises(ValueError, match="quadrant_margin=50"):
+        OrientEnv(quadrant_margin=50.0)
+
+
 def test_same_seed_same_episode() -> None:
     def run() -> list:
         env = gym.make("dexgrip/Orient-v0")

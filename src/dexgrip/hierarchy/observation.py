@@ -17,6 +17,15 @@ From the IR height and the IMU's Euler angles (through the rotation matrix of eq
   self-loop (it stays in its quadrant for longer than an option runs), and learning
   preferred detours (measured: 85% success after 100 episodes instead of 100%).
 
+The quadrants can have hysteresis too (``quadrant_margin``, default 0 = off): the target
+then leaves its quadrant only once its azimuth is ``quadrant_margin`` degrees past the
+diagonal boundary. Near a diagonal the tilt that turns the target up changes after every
+cycle without it, and the first cycle of a tilt gait after another skill turns the ball by
+only 0-3 deg against ~15 deg for the following ones, so every switch between an x and a y
+tilt wastes a cycle. 10 deg saves the hand-coded high level 2 low-level actions (median over
+200 starts) but not the learned one (12 seeds: median 63 against 63.5, fewer seeds finding
+the rule policy), so it is not the default (docs/results.md).
+
 State index = ``height * 11 + orientation``: 33 states. The goal (success) is the target within
 ``top_tolerance`` of the top and the heading within ``heading_tolerance``, with the ball held.
 The on-top and heading-ok states have hysteresis (a Schmitt trigger): they are entered only
@@ -89,6 +98,8 @@ class HighLevelObserver:
         heading: wanted heading of the heading mark seen from above, deg from +x.
         margin: hysteresis (deg): the on-top and heading-ok states are entered this much
             inside the goal tolerances and left at the tolerances.
+        quadrant_margin: hysteresis (deg) of the quadrants: the target stays in its quadrant
+            until its azimuth is this far past the diagonal boundary (0: none; < 45).
     """
 
     gamma: float = 0.083
@@ -97,6 +108,7 @@ class HighLevelObserver:
     heading_tolerance: float = 30.0
     heading: float = 0.0
     margin: float = 5.0
+    quadrant_margin: float = 0.0
 
     def __post_init__(self) -> None:
         if not (0 < self.gamma < self.high_height):
@@ -107,6 +119,8 @@ class HighLevelObserver:
                 raise ValueError(f"{name}={value} must be in (margin={self.margin}, 180) degrees")
         if self.margin < 0:
             raise ValueError(f"margin={self.margin} must be >= 0 degrees")
+        if not (0 <= self.quadrant_margin < 45):
+            raise ValueError(f"quadrant_margin={self.quadrant_margin} must be in [0, 45) degrees")
 
     def observe(
         self, height: float, euler: ArrayLike, previous: HighLevelState | None = None
@@ -139,7 +153,12 @@ class HighLevelObserver:
             else:
                 orientation = "top_ccw" if heading_error > 0 else "top_cw"
         else:
-            orientation = f"q{_quadrant(azimuth)}_{'high' if elevation >= 0 else 'low'}"
+            quadrant = _quadrant(azimuth)
+            if previous is not None and not previous.on_top:
+                kept = int(previous.orientation[1])
+                if abs(_wrap(azimuth - _CENTRES[kept])) <= 45.0 + self.quadrant_margin:
+                    quadrant = kept
+            orientation = f"q{quadrant}_{'high' if elevation >= 0 else 'low'}"
         return HighLevelState(level, orientation, elevation, azimuth, heading_error)
 
     def success(self, state: HighLevelState) -> bool:
@@ -150,6 +169,10 @@ class HighLevelObserver:
             and state.elevation >= 90.0 - self.top_tolerance
             and abs(state.heading_error) <= self.heading_tolerance
         )
+
+
+#: Azimuth (deg) each quadrant's target faces: 1 = +y, 2 = -x, 3 = -y, 4 = +x.
+_CENTRES = {1: 90.0, 2: 180.0, 3: -90.0, 4: 0.0}
 
 
 def _quadrant(azimuth: float) -> int:

@@ -103,6 +103,7 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
     | ``top_tolerance``, ``heading_tolerance``, ``heading`` | 15, 30, 0 deg | the goal |
     | ``high_height`` | 0.100 m | IR height above which the ball is ``high`` |
     | ``margin`` | 5 deg | hysteresis of the on-top and heading-ok states |
+    | ``quadrant_margin`` | 0 deg | hysteresis of the quadrants (past the diagonals) |
     | ``lost_penalty`` | 50 | extra cost of losing the ball |
     | ``skill_kwargs`` | {} | passed to every :class:`SkillEnv` (gamma, max_height, ...) |
 
@@ -125,6 +126,7 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
         heading: float = 0.0,
         high_height: float = 0.100,
         margin: float = 5.0,
+        quadrant_margin: float = 0.0,
         lost_penalty: float = 50.0,
         skill_kwargs: dict[str, Any] | None = None,
         render_mode: str | None = None,
@@ -157,6 +159,7 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
             heading_tolerance=heading_tolerance,
             heading=heading,
             margin=margin,
+            quadrant_margin=quadrant_margin,
         )
         self.max_height = first.max_height
         if not (lost_penalty >= 0 and np.isfinite(lost_penalty)):

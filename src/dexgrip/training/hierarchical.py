@@ -312,6 +312,7 @@ class OrientTrainingConfig:
         eval_episodes: greedy evaluation episodes on new random orientations.
         known_after: SMDPDynaQ only: tries before an option's model is trusted.
         margin: hysteresis (deg) of the on-top and heading-ok states (``OrientEnv``).
+        quadrant_margin: hysteresis (deg) of the quadrants (``OrientEnv``).
         check_every: training episodes between checks of the greedy policy on fixed starts
             (:func:`check_greedy`, for :func:`robust_after`); 0 = no checks.
         check_episodes: starts per check (the same ones every time).
@@ -329,6 +330,7 @@ class OrientTrainingConfig:
     eval_episodes: int = 200
     known_after: int = 3
     margin: float = 5.0
+    quadrant_margin: float = 0.0
     check_every: int = 2
     check_episodes: int = 20
     seed: int = 0
@@ -372,7 +374,7 @@ def make_orient_agent(env: Any, config: OrientTrainingConfig) -> Any:
 
 
 def make_orient_env(options: Any, config: OrientTrainingConfig, **kwargs: Any) -> Any:
-    """``gym.make("dexgrip/Orient-v0")`` with the start, reward and margin of ``config``."""
+    """``gym.make("dexgrip/Orient-v0")`` with the start, reward and margins of ``config``."""
     import gymnasium as gym
 
     return gym.make(
@@ -381,5 +383,6 @@ def make_orient_env(options: Any, config: OrientTrainingConfig, **kwargs: Any) -
         start=config.start,
         reward=config.reward,
         margin=config.margin,
+        quadrant_margin=config.quadrant_margin,
         **kwargs,
     )
