@@ -119,3 +119,33 @@ def test_dyna_greedy_policy_never_picks_an_untried_option() -> None:
     tried = int(np.flatnonzero(agent._count[0].sum(axis=1))[0])
     assert agent.act(0, greedy=False) != tried  # optimism explores the untried ones
     assert agent.act(0, greedy=True) == tried  # the greedy policy uses data only
+
+
+def test_dyna_bonus_keeps_retrying_an_unlucky_option_but_not_the_greedy_policy() -> None:
+    """Two one-step options in one state: 0 costs 10, 1 costs 12 in its first two tries.
+
+    Without a bonus, option 1 is dropped after its ``known_after`` tries; with bonus 8 its
+    optimistic value -12 + 8 / sqrt(2) beats -10 + 8 / sqrt(n0) once option 0 has more tries,
+    so behaviour tries it again, while the greedy plan still values both by their data alone.
+    """
+    space, two = gym.spaces.Discrete(1), gym.spaces.Discrete(2)
+
+    def trained(bonus: float) -> SMDPDynaQ:
+        agent = SMDPDynaQ(
+            space, two, alpha=0.5, gamma=1.0, epsilon=0.0, seed=0, known_after=2, bonus=bonus
+        )
+        for option, cost in [(0, 10.0)] * 6 + [(1, 12.0)] * 2:
+            agent.start(0)
+            agent._a = option  # the try we want to record
+            agent.step(-cost, 0, True, False)
+        return agent
+
+    plain, bonus = trained(0.0), trained(8.0)
+    assert plain.q_values(0) == pytest.approx([-10.0, -12.0])
+    assert bonus.q_values(0) == pytest.approx([-10.0 + 8 / np.sqrt(6), -12.0 + 8 / np.sqrt(2)])
+    assert plain.act(0) == 0 and bonus.act(0) == 1  # epsilon 0: the behaviour plan decides
+    assert bonus.greedy_values(0) == pytest.approx([-10.0, -12.0])
+    assert bonus.act(0, greedy=True) == 0
+    assert bonus.hyperparameters()["bonus"] == 8.0
+    with pytest.raises(ValueError, match="bonus=-1"):
+        SMDPDynaQ(space, two, alpha=0.5, gamma=1.0, epsilon=0.0, bonus=-1.0)

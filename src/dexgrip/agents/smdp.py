@@ -138,7 +138,11 @@ class SMDPDynaQ(SMDPQLearning):
     of uncertainty, the R-max idea: with negative rewards and ``q_init = 0`` every option is
     tried that often in every state it can start in before the model is trusted). ``alpha``
     is unused by the planner (the model averages); ``epsilon`` still explores. ``sweeps``
-    bounds the value-iteration sweeps per step.
+    bounds the value-iteration sweeps per step. ``bonus`` > 0 adds an exploration bonus
+    ``bonus / sqrt(N(s, o))`` to the reward of known pairs in the optimistic plan (MBIE-EB,
+    Strehl & Littman 2008): an option that looked bad after its first ``known_after`` tries is
+    tried again while it is within the bonus of the best one, instead of being dropped on a few
+    unlucky episodes.
 
     Optimism is for exploring only: the greedy policy (``act(obs, greedy=True)``, what a frozen
     or evaluated agent does) comes from a second plan on the same model in which every option
@@ -147,12 +151,22 @@ class SMDPDynaQ(SMDPQLearning):
 
     algorithm: ClassVar[str] = "SMDPDynaQ"
 
-    def __init__(self, *args: Any, sweeps: int = 200, known_after: int = 2, **kwargs: Any) -> None:
+    def __init__(
+        self,
+        *args: Any,
+        sweeps: int = 200,
+        known_after: int = 2,
+        bonus: float = 0.0,
+        **kwargs: Any,
+    ) -> None:
         super().__init__(*args, table="dense", **kwargs)
         if sweeps < 1 or known_after < 1:
             raise ValueError(f"sweeps={sweeps} and known_after={known_after} must be >= 1")
+        if not (np.isfinite(bonus) and bonus >= 0):
+            raise ValueError(f"bonus={bonus!r} must be a finite number >= 0")
         self.sweeps = int(sweeps)
         self.known_after = int(known_after)
+        self.bonus = float(bonus)
         s, a = self.n_states, self.n_actions
         self._count = np.zeros((s, a, s + 1), dtype=np.float64)  # last column: terminal
         self._discount = np.zeros((s, a, s + 1), dtype=np.float64)
@@ -181,6 +195,7 @@ class SMDPDynaQ(SMDPQLearning):
     def hyperparameters(self) -> dict[str, Any]:
         params = {**super().hyperparameters(), "sweeps": self.sweeps}
         params["known_after"] = self.known_after
+        params["bonus"] = self.bonus
         params.pop("table", None)  # always dense
         return params
 
@@ -213,7 +228,9 @@ class SMDPDynaQ(SMDPQLearning):
         safe = np.where(n > 0, n, 1.0)
         r = self._reward / safe
         weight = self._discount / safe[:, :, None]  # P(s'|s,a) E[gamma^tau]
-        self._planned = self._solve(r, weight, n >= self.known_after, self.q_init, self._planned)
+        optimistic = r + self.bonus / np.sqrt(safe) if self.bonus else r
+        known = n >= self.known_after
+        self._planned = self._solve(optimistic, weight, known, self.q_init, self._planned)
         self._exploit = self._solve(r, weight, n > 0, _UNTRIED, self._exploit)
         visited = np.flatnonzero((n > 0).any(axis=1))
         self.table.load(visited, self._planned[visited].astype(np.float32))

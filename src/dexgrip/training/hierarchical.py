@@ -311,6 +311,8 @@ class OrientTrainingConfig:
             median 9 / 82 actions; per_option 92.5%, 10.5 / 107.5 (docs/results.md).
         eval_episodes: greedy evaluation episodes on new random orientations.
         known_after: SMDPDynaQ only: tries before an option's model is trusted.
+        bonus: SMDPDynaQ only: exploration bonus ``bonus / sqrt(tries)`` added to known
+            options' rewards when choosing what to try (0 = none).
         margin: hysteresis (deg) of the on-top and heading-ok states (``OrientEnv``).
         quadrant_margin: hysteresis (deg) of the quadrants (``OrientEnv``).
         check_every: training episodes between checks of the greedy policy on fixed starts
@@ -329,6 +331,7 @@ class OrientTrainingConfig:
     reward: str = "per_step"
     eval_episodes: int = 200
     known_after: int = 3
+    bonus: float = 0.0
     margin: float = 5.0
     quadrant_margin: float = 0.0
     check_every: int = 2
@@ -340,6 +343,8 @@ class OrientTrainingConfig:
             raise ValueError(f"algorithm={self.algorithm!r} is not one of {ORIENT_ALGORITHMS}")
         if self.known_after < 1:
             raise ValueError(f"known_after={self.known_after} must be >= 1")
+        if not (math.isfinite(self.bonus) and self.bonus >= 0):
+            raise ValueError(f"bonus={self.bonus!r} must be a finite number >= 0")
         if self.check_every < 0 or self.check_episodes < 1:
             raise ValueError(
                 f"check_every={self.check_every} must be >= 0 and "
@@ -368,7 +373,11 @@ def make_orient_agent(env: Any, config: OrientTrainingConfig) -> Any:
     }
     if config.algorithm == "SMDPDynaQ":
         return SMDPDynaQ(
-            env.observation_space, env.action_space, known_after=config.known_after, **kwargs
+            env.observation_space,
+            env.action_space,
+            known_after=config.known_after,
+            bonus=config.bonus,
+            **kwargs,
         )
     return SMDPQLearning(env.observation_space, env.action_space, **kwargs)
 
