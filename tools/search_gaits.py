@@ -2,6 +2,7 @@
 
 python tools/search_gaits.py tilt|twist [--screen 2000] [--finalists 20] [--tasks 60] [--seed 0]
 python tools/search_gaits.py tilt --axis y   # the y tilts alone (pair roles swapped)
+python tools/search_gaits.py start [--screen 16129]   # a start cycle for the tilts
 
 Stage 1 plays each candidate cycle alone (``rotate_x_neg`` for tilts, ``rotate_left`` for
 twists; two starts, 48 actions) and keeps those that never dropped the ball, ranked by degrees
@@ -18,6 +19,12 @@ and pauses, in every phase. Stage 1 samples ``--screen`` of them (seeded; that i
 tilt candidates and 2,000 of the 25,814 twists). ``--axis y`` searches the y tilts on their
 own (``rotate_y_neg``, the same candidates with the pairs' roles swapped; stage 2 keeps the
 x tilts), since the model's y tilts are slower than its x tilts with the derived cycle.
+
+``start`` searches a *start cycle* for the tilts: a closed 4-action cycle played once before
+the current cycle, since a tilt's first cycle turns the ball little (``tools/measure_gaits.py
+--cycles``). Candidates: every pair of closed 4-move words (16,129). Stage 1 plays start cycle
++ one cycle of ``rotate_x_neg`` right after the lift and after three ``rotate_y_neg`` cycles and
+ranks by the smaller turn of the two; stage 2 runs the finalists as the start of all four tilts.
 """
 
 from __future__ import annotations
@@ -67,6 +74,53 @@ def twist_candidates() -> list[Cycle]:
     return sorted(out)
 
 
+def start_candidates() -> list[Cycle]:
+    """Every closed 4-action cycle: each pair's four moves return every actor to its level."""
+    words = [
+        w
+        for w in itertools.product(range(1, 8), repeat=4)
+        if w.count(1) == w.count(2) and w.count(3) == w.count(4) and w.count(5) == w.count(6)
+    ]
+    return [tuple(zip(a, b, strict=True)) for a in words for b in words]
+
+
+_START_ENVS: dict[str, SkillEnv] = {}
+
+
+def _play(env: SkillEnv, skill: str, steps: int) -> None:
+    policy = scripted.HandCodedSkill(skill)
+    for _ in range(steps):
+        env.step(policy.act())
+
+
+def screen_start(args: tuple[str, Cycle]) -> tuple[Cycle, float, bool]:
+    """Smaller turn (deg) of start cycle + one ``rotate_x_neg`` cycle after the lift and after
+    three ``rotate_y_neg`` cycles (fixed orientation), and whether it dropped the ball."""
+    from dexgrip.backends import MujocoBackend
+
+    _, start = args
+    if not _START_ENVS:  # one backend per worker process, shared by its skill envs
+        backend = MujocoBackend()
+        for s in ("lift", "rotate_y_neg", "rotate_x_neg"):
+            _START_ENVS[s] = SkillEnv(s, backend=backend)
+    envs = _START_ENVS
+    turns, dropped = [], False
+    for before in ("lift", "rotate_y_neg"):
+        posture = "rest" if before == "lift" else "grasp"
+        quat = (0.8, 0.2, 0.3, 0.4)
+        envs[before].reset(seed=0, options={"start": posture, "ball_quat": quat})
+        _play(envs[before], before, 8 if before == "lift" else 12)
+        env = envs["rotate_x_neg"]
+        env.continue_episode()
+        turned = 0.0
+        for pair in start + scripted.SCRIPTS["rotate_x_neg"].cycle:
+            _, _, term, _, info = env.step(pair_to_action(*pair))
+            turned += info["angle_change"]
+            dropped |= bool(term)
+        turns.append(turned)
+    return start, min(turns) / 8, dropped
+
+
 def _swap_pairs(cycle: Cycle) -> Cycle:
     return tuple((j, i) for i, j in cycle)
 
@@ -94,7 +148,7 @@ def in_task(args: tuple[str, Cycle, int]) -> tuple[Cycle, float, float, float]:
     """Success rate, drops per task and median low-level actions inside the high-level task.
 
     ``kind``: ``"tilt"`` (all four tilts from an x cycle), ``"tilt_y"`` (the y tilts from a y
-    cycle) or ``"twist"``."""
+    cycle), ``"start"`` (the current tilts with this start cycle) or ``"twist"``."""
     kind, cycle, tasks = args
     import gymnasium as gym
 
@@ -104,6 +158,8 @@ def in_task(args: tuple[str, Cycle, int]) -> tuple[Cycle, float, float, float]:
 
     if kind == "tilt_y":
         gaits = {k: v for k, v in scripted.tilt_scripts(_swap_pairs(cycle)).items() if "_y_" in k}
+    elif kind == "start":
+        gaits = scripted.tilt_scripts(scripted.SCRIPTS["rotate_x_neg"].cycle, start=cycle)
     else:
         gaits = (scripted.tilt_scripts if kind == "tilt" else scripted.twist_scripts)(cycle)
     scripted.SCRIPTS.update(gaits)  # this worker's gaits; the others stay
@@ -118,7 +174,7 @@ def in_task(args: tuple[str, Cycle, int]) -> tuple[Cycle, float, float, float]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("kind", choices=("tilt", "twist"))
+    parser.add_argument("kind", choices=("tilt", "twist", "start"))
     parser.add_argument("--screen", type=int, default=2000, help="candidates tried alone")
     parser.add_argument("--finalists", type=int, default=20, help="tried inside the task")
     parser.add_argument("--tasks", type=int, default=60, help="random starts per finalist")
@@ -127,17 +183,21 @@ def main() -> None:
     parser.add_argument("--axis", choices=("x", "y"), default="x", help="tilt: which tilts")
     args = parser.parse_args()
     kind = "tilt_y" if args.kind == "tilt" and args.axis == "y" else args.kind
-    skill = {"tilt": "rotate_x_neg", "tilt_y": "rotate_y_neg", "twist": "rotate_left"}[kind]
-    pool_of = twist_candidates() if kind == "twist" else tilt_candidates()
+    skill = {"tilt": "rotate_x_neg", "tilt_y": "rotate_y_neg", "twist": "rotate_left"}.get(
+        kind, "rotate_x_neg"
+    )
+    pool_of = {"twist": twist_candidates, "start": start_candidates}.get(kind, tilt_candidates)()
     if kind == "tilt_y":
         pool_of = [_swap_pairs(c) for c in pool_of]
     rng = np.random.default_rng(args.seed)
     picks = rng.permutation(len(pool_of))[: args.screen]
     candidates = [pool_of[i] for i in picks]
     with Pool(args.workers) as pool:
-        screened = pool.map(screen, [(skill, c) for c in candidates])
+        screener = screen_start if kind == "start" else screen
+        screened = pool.map(screener, [(skill, c) for c in candidates], chunksize=16)
         kept = sorted((r for r in screened if not r[2]), key=lambda r: -r[1])
-        print(f"stage 1: {len(kept)} of {len(candidates)} kept the ball ({skill}, 2 x 48 actions)")
+        alone = "2 x 8 actions" if kind == "start" else "2 x 48 actions"
+        print(f"stage 1: {len(kept)} of {len(candidates)} kept the ball ({skill}, {alone})")
         finalists = [c for c, _, _ in kept[: args.finalists]]
         speed = {c: v for c, v, _ in kept}
         results = pool.map(in_task, [(kind, c, args.tasks) for c in finalists])

@@ -29,6 +29,26 @@ def test_hand_coded_set_is_in_paper_order_with_cycle_aligned_stops() -> None:
     assert not x_pos.may_stop(3) and x_pos.may_stop(4)
 
 
+def test_tilt_start_cycle_is_mirrored_and_stops_stay_cycle_aligned(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    from dexgrip.envs import scripted
+
+    start = ((6, 4), (1, 6), (5, 3), (2, 5))
+    gaits = scripted.tilt_scripts(SCRIPTS["rotate_x_neg"].cycle, start=start)
+    assert gaits["rotate_x_neg"].prefix == start
+    assert gaits["rotate_y_neg"].prefix == ((4, 6), (6, 1), (3, 5), (5, 2))  # roles swapped
+    assert gaits["rotate_x_pos"].prefix == ((6, 4), (2, 6), (5, 3), (1, 5))  # mirror image
+    monkeypatch.setitem(scripted.SCRIPTS, "rotate_x_neg", gaits["rotate_x_neg"])
+    option = hand_coded_option("rotate_x_neg")
+    assert (option.min_steps, option.quantum, option.max_steps) == (4, 4, 40)
+    assert option.may_stop(4) and not option.may_stop(6) and option.may_stop(8)
+    odd = scripted.Script(((6, 4), (5, 3)), SCRIPTS["rotate_x_neg"].cycle)
+    monkeypatch.setitem(scripted.SCRIPTS, "rotate_x_neg", odd)
+    with pytest.raises(ValueError, match=r"prefix \(2 actions\) is not a whole number"):
+        hand_coded_option("rotate_x_neg")
+
+
 def test_round_trip_of_a_mixed_folder(tmp_path: Path, make_agent_options) -> None:
     options = list(make_agent_options())
     options[0] = hand_coded_option("lift")

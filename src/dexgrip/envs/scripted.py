@@ -62,15 +62,19 @@ def flip_lateral(cycle: tuple[Pair, ...]) -> tuple[Pair, ...]:
     return tuple((swap.get(i, i), swap.get(j, j)) for i, j in cycle)
 
 
-def tilt_scripts(roll_x_neg: tuple[Pair, ...]) -> dict[str, Script]:
-    """All four tilt gaits from the ``rotate_x_neg`` cycle: the y tilts swap the pairs' roles,
-    the positive tilts are the mirror images."""
-    roll_y_neg = tuple((j, i) for i, j in roll_x_neg)
+def tilt_scripts(roll_x_neg: tuple[Pair, ...], start: tuple[Pair, ...] = ()) -> dict[str, Script]:
+    """All four tilt gaits from the ``rotate_x_neg`` cycle (and an optional closed ``start``
+    cycle played once first): the y tilts swap the pairs' roles, the positive tilts are the
+    mirror images."""
+
+    def swap(seq: tuple[Pair, ...]) -> tuple[Pair, ...]:
+        return tuple((j, i) for i, j in seq)
+
     return {
-        "rotate_x_pos": Script((), flip_lateral(roll_x_neg)),
-        "rotate_y_pos": Script((), flip_lateral(roll_y_neg)),
-        "rotate_x_neg": Script((), roll_x_neg),
-        "rotate_y_neg": Script((), roll_y_neg),
+        "rotate_x_pos": Script(flip_lateral(start), flip_lateral(roll_x_neg)),
+        "rotate_y_pos": Script(flip_lateral(swap(start)), flip_lateral(swap(roll_x_neg))),
+        "rotate_x_neg": Script(start, roll_x_neg),
+        "rotate_y_neg": Script(swap(start), swap(roll_x_neg)),
     }
 
 

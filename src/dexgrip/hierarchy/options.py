@@ -160,17 +160,23 @@ class Option:
 def hand_coded_option(skill: str, **overrides: Any) -> Option:
     """An option around the hand-coded gait of ``skill``.
 
-    Defaults: a gait with a prefix (``lift``, ``lower``: their cycle is a one-step pause)
-    finishes the prefix (``min_steps``); a cyclic gait stops only at the end of a cycle
-    (``quantum`` = cycle length), so the fingers are back at the grasp levels between options;
-    ``max_steps`` is the largest multiple of the cycle not above 40 (at least the prefix).
+    Defaults: a gait with a prefix (``lift``, ``lower``: their cycle is a one-step pause; a
+    tilt's start cycle) finishes the prefix (``min_steps``); a cyclic gait stops only at the end
+    of a cycle (``quantum`` = cycle length; a prefix must be a whole number of cycles long), so
+    the fingers are back at the grasp levels between options; ``max_steps`` is the largest
+    multiple of the cycle not above 40 (at least the prefix).
     """
     policy = HandCodedSkill(skill)
     cycle = len(policy.script.cycle)
     prefix = len(policy.script.prefix)
+    if prefix % cycle:
+        raise ValueError(
+            f"the {skill} gait's prefix ({prefix} actions) is not a whole number of its "
+            f"{cycle}-action cycles; the option could not stop at the end of a cycle"
+        )
     kwargs: dict[str, Any] = {
         "min_steps": max(prefix, 1),
-        "quantum": 1 if prefix else cycle,
+        "quantum": cycle,
         "max_steps": max(prefix, 40 // cycle * cycle),
     }
     kwargs.update(overrides)
