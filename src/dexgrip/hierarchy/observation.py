@@ -156,7 +156,7 @@ class HighLevelObserver:
             quadrant = _quadrant(azimuth)
             if previous is not None and not previous.on_top:
                 kept = int(previous.orientation[1])
-                if abs(_wrap(azimuth - _CENTRES[kept])) <= 45.0 + self.quadrant_margin:
+                if abs(_wrap(azimuth - _CENTRES[kept])) < 45.0 + self.quadrant_margin:
                     quadrant = kept
             orientation = f"q{quadrant}_{'high' if elevation >= 0 else 'low'}"
         return HighLevelState(level, orientation, elevation, azimuth, heading_error)
