@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 from pathlib import Path
 
@@ -135,9 +136,19 @@ def test_agent_for_other_spaces_is_refused(tmp_path: Path, make_agent_options) -
     )
     wrong.save(folder / "lift.npz")
     manifest = json.loads((folder / "manifest.json").read_text())
-    del manifest["options"][0]["sha256"]
+    sha = hashlib.sha256((folder / "lift.npz").read_bytes()).hexdigest()
+    manifest["options"][0]["sha256"] = sha  # a consistent manifest for the wrong agent
     (folder / "manifest.json").write_text(json.dumps(manifest))
     with pytest.raises(OptionSetError, match=r"lift.npz.*cannot be used as skill 'lift'"):
+        OptionSet.load(folder)
+
+
+def test_agent_entry_without_checksum_is_refused(tmp_path: Path, make_agent_options) -> None:
+    folder = make_agent_options().save(tmp_path / "opts")
+    manifest = json.loads((folder / "manifest.json").read_text())
+    del manifest["options"][1]["sha256"]
+    (folder / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(OptionSetError, match="option 'rotate_x_pos' has no SHA-256"):
         OptionSet.load(folder)
 
 

@@ -293,7 +293,12 @@ class OptionSet(Sequence[Option]):
             file = folder / str(entry.get("file", f"{skill}.npz"))
             if not file.is_file():
                 raise OptionSetError(f"{file}: agent file of skill {skill!r} is missing")
-            if "sha256" in entry and _sha256(file) != entry["sha256"]:
+            if not isinstance(entry.get("sha256"), str):
+                raise OptionSetError(
+                    f"{path}: option {skill!r} has no SHA-256 of its agent file; save the "
+                    "OptionSet again (OptionSet.save records it)"
+                )
+            if _sha256(file) != entry["sha256"]:
                 raise OptionSetError(
                     f"{file}: does not match the manifest (SHA-256 differs); the skill file was "
                     "changed or replaced"
