@@ -68,6 +68,8 @@ def test_bad_config_files(
     [
         (["run", "--config", "/nonexistent/c.toml"], "not found"),
         (["run", "--set", "orient.gamma=1.5"], "gamma"),
+        (["run", "--set", "orient.quadrant_margin=50"], "quadrant_margin=50 must be in [0, 45)"),
+        (["run", "--set", "orient.bonus=-2"], "bonus=-2"),
         (["run", "--set", "alpha=0.1"], "TABLE.KEY=VALUE"),
         (["run", "--episodes", "-3"], "must be >= 0"),
         (["train-skill", "rotate_z"], "unknown skill 'rotate_z'"),

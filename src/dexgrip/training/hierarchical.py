@@ -345,6 +345,10 @@ class OrientTrainingConfig:
             raise ValueError(f"known_after={self.known_after} must be >= 1")
         if not (math.isfinite(self.bonus) and self.bonus >= 0):
             raise ValueError(f"bonus={self.bonus!r} must be a finite number >= 0")
+        from dexgrip.hierarchy.observation import HighLevelObserver
+
+        # the env's own checks, before anything is trained
+        HighLevelObserver(margin=self.margin, quadrant_margin=self.quadrant_margin)
         if self.check_every < 0 or self.check_episodes < 1:
             raise ValueError(
                 f"check_every={self.check_every} must be >= 0 and "
