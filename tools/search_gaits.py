@@ -104,21 +104,24 @@ def screen_start(args: tuple[str, Cycle]) -> tuple[Cycle, float, bool]:
         for s in ("lift", "rotate_y_neg", "rotate_x_neg"):
             _START_ENVS[s] = SkillEnv(s, backend=backend)
     envs = _START_ENVS
-    turns, dropped = [], False
+    turns = []
     for before in ("lift", "rotate_y_neg"):
         posture = "rest" if before == "lift" else "grasp"
         quat = (0.8, 0.2, 0.3, 0.4)
         envs[before].reset(seed=0, options={"start": posture, "ball_quat": quat})
-        _play(envs[before], before, 8 if before == "lift" else 12)
+        script = scripted.SCRIPTS[before]
+        steps = len(script.prefix) if before == "lift" else 3 * len(script.cycle)
+        _play(envs[before], before, steps)
         env = envs["rotate_x_neg"]
         env.continue_episode()
         turned = 0.0
         for pair in start + scripted.SCRIPTS["rotate_x_neg"].cycle:
             _, _, term, _, info = env.step(pair_to_action(*pair))
             turned += info["angle_change"]
-            dropped |= bool(term)
+            if term:  # dropped
+                return start, 0.0, True
         turns.append(turned)
-    return start, min(turns) / 8, dropped
+    return start, min(turns) / 8, False
 
 
 def _swap_pairs(cycle: Cycle) -> Cycle:
@@ -183,9 +186,8 @@ def main() -> None:
     parser.add_argument("--axis", choices=("x", "y"), default="x", help="tilt: which tilts")
     args = parser.parse_args()
     kind = "tilt_y" if args.kind == "tilt" and args.axis == "y" else args.kind
-    skill = {"tilt": "rotate_x_neg", "tilt_y": "rotate_y_neg", "twist": "rotate_left"}.get(
-        kind, "rotate_x_neg"
-    )
+    skill = {"tilt": "rotate_x_neg", "tilt_y": "rotate_y_neg", "twist": "rotate_left"}
+    skill = skill.get(kind, "rotate_x_neg")  # start: measured on rotate_x_neg
     pool_of = {"twist": twist_candidates, "start": start_candidates}.get(kind, tilt_candidates)()
     if kind == "tilt_y":
         pool_of = [_swap_pairs(c) for c in pool_of]
