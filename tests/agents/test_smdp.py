@@ -149,3 +149,24 @@ def test_dyna_bonus_keeps_retrying_an_unlucky_option_but_not_the_greedy_policy()
     assert bonus.hyperparameters()["bonus"] == 8.0
     with pytest.raises(ValueError, match="bonus=-1"):
         SMDPDynaQ(space, two, alpha=0.5, gamma=1.0, epsilon=0.0, bonus=-1.0)
+
+
+def test_dyna_bonus_is_capped_so_a_loop_of_cheap_options_stays_bounded() -> None:
+    """States 0 and 1, option 0 swaps them for cost 1, option 1 ends the episode for cost 20.
+
+    With bonus 25 an uncapped bonus makes the swap worth +24 per step, and at gamma = 1 the
+    loop's value would grow with every sweep; capped at 0 it stays at 0 (= untried optimism).
+    """
+    states, two = gym.spaces.Discrete(2), gym.spaces.Discrete(2)
+    agent = SMDPDynaQ(
+        states, two, alpha=0.5, gamma=1.0, epsilon=0.0, seed=0, known_after=1, bonus=25.0
+    )
+    for s in (0, 1):
+        agent.start(s)
+        agent._a = 0
+        agent.step(-1.0, 1 - s, False, False)  # swap
+        agent._a = 1
+        agent.step(-20.0, 0, True, False)  # end
+    planned = np.stack([agent.q_values(s) for s in (0, 1)])
+    np.testing.assert_allclose(planned, 0.0, atol=1e-6)  # -1 + 25 and -20 + 25: capped at free
+    assert agent.greedy_values(0) == pytest.approx([-21.0, -20.0])  # greedy: data only

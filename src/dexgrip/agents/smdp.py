@@ -140,9 +140,9 @@ class SMDPDynaQ(SMDPQLearning):
     is unused by the planner (the model averages); ``epsilon`` still explores. ``sweeps``
     bounds the value-iteration sweeps per step. ``bonus`` > 0 adds an exploration bonus
     ``bonus / sqrt(N(s, o))`` to the reward of known pairs in the optimistic plan (MBIE-EB,
-    Strehl & Littman 2008): an option that looked bad after its first ``known_after`` tries is
-    tried again while it is within the bonus of the best one, instead of being dropped on a few
-    unlucky episodes.
+    Strehl & Littman 2008), capped at 0 (rewards here are costs): an option that looked bad
+    after its first ``known_after`` tries is tried again while it is within the bonus of the
+    best one, instead of being dropped on a few unlucky episodes.
 
     Optimism is for exploring only: the greedy policy (``act(obs, greedy=True)``, what a frozen
     or evaluated agent does) comes from a second plan on the same model in which every option
@@ -228,7 +228,9 @@ class SMDPDynaQ(SMDPQLearning):
         safe = np.where(n > 0, n, 1.0)
         r = self._reward / safe
         weight = self._discount / safe[:, :, None]  # P(s'|s,a) E[gamma^tau]
-        optimistic = r + self.bonus / np.sqrt(safe) if self.bonus else r
+        # the bonus never makes an option better than free: a loop of options with positive
+        # rewards would grow without bound at gamma = 1 (and outrank untried options)
+        optimistic = np.minimum(r + self.bonus / np.sqrt(safe), 0.0) if self.bonus else r
         known = n >= self.known_after
         self._planned = self._solve(optimistic, weight, known, self.q_init, self._planned)
         self._exploit = self._solve(r, weight, n > 0, _UNTRIED, self._exploit)
