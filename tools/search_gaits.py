@@ -94,8 +94,9 @@ def _play(env: SkillEnv, skill: str, steps: int) -> None:
 
 
 def screen_start(args: tuple[str, Cycle]) -> tuple[Cycle, float, bool]:
-    """Smaller turn (deg) of start cycle + one ``rotate_x_neg`` cycle after the lift and after
-    three ``rotate_y_neg`` cycles (fixed orientation), and whether it dropped the ball."""
+    """Degrees per action of start cycle + one ``rotate_x_neg`` cycle, the smaller of the two
+    after the lift and after three ``rotate_y_neg`` cycles (fixed orientation), and whether it
+    dropped the ball."""
     from dexgrip.backends import MujocoBackend
 
     _, start = args

@@ -48,6 +48,9 @@ def test_tilt_start_cycle_is_mirrored_and_stops_stay_cycle_aligned(
     monkeypatch.setitem(scripted.SCRIPTS, "rotate_x_neg", odd)
     with pytest.raises(ValueError, match=r"prefix \(2 actions\) is not a whole number"):
         hand_coded_option("rotate_x_neg")
+    assert hand_coded_option("rotate_x_neg", quantum=2).quantum == 2  # the caller's choice
+    with pytest.raises(ValueError, match="not closed: pair 2"):
+        scripted.tilt_scripts(SCRIPTS["rotate_x_neg"].cycle, start=((6, 4), (5, 4)))
 
 
 def test_round_trip_of_a_mixed_folder(tmp_path: Path, make_agent_options) -> None:

@@ -66,6 +66,12 @@ def tilt_scripts(roll_x_neg: tuple[Pair, ...], start: tuple[Pair, ...] = ()) -> 
     """All four tilt gaits from the ``rotate_x_neg`` cycle (and an optional closed ``start``
     cycle played once first): the y tilts swap the pairs' roles, the positive tilts are the
     mirror images."""
+    for pair in (0, 1):
+        moves = [p[pair] for p in start]
+        if any(moves.count(a) != moves.count(b) for a, b in ((1, 2), (3, 4), (5, 6))):
+            raise ValueError(
+                f"start cycle {start} is not closed: pair {pair + 1}'s moves must undo each other"
+            )
 
     def swap(seq: tuple[Pair, ...]) -> tuple[Pair, ...]:
         return tuple((j, i) for i, j in seq)

@@ -21,9 +21,9 @@ The quadrants can have hysteresis too (``quadrant_margin``, default 0 = off): th
 then leaves its quadrant only once its azimuth is ``quadrant_margin`` degrees past the
 diagonal boundary. Near a diagonal the tilt that turns the target up changes after every
 cycle without it, and the first cycle of a tilt gait after another skill turns the ball by
-only 0-3 deg against ~15 deg for the following ones, so every switch between an x and a y
+-3.5 to 3.8 deg against ~15.6 deg for the following ones, so every switch between an x and a y
 tilt wastes a cycle. 10 deg saves the hand-coded high level 2 low-level actions (median over
-200 starts) but not the learned one (12 seeds: median 63 against 63.5, fewer seeds finding
+200 starts) but not the learned one (12 seeds: median 63.25 against 63.5, fewer seeds finding
 the rule policy), so it is not the default (docs/results.md).
 
 State index = ``height * 11 + orientation``: 33 states. The goal (success) is the target within
@@ -154,7 +154,7 @@ class HighLevelObserver:
                 orientation = "top_ccw" if heading_error > 0 else "top_cw"
         else:
             quadrant = _quadrant(azimuth)
-            if previous is not None and not previous.on_top:
+            if self.quadrant_margin > 0 and previous is not None and not previous.on_top:
                 kept = int(previous.orientation[1])
                 if abs(_wrap(azimuth - _CENTRES[kept])) < 45.0 + self.quadrant_margin:
                     quadrant = kept

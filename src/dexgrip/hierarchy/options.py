@@ -169,10 +169,11 @@ def hand_coded_option(skill: str, **overrides: Any) -> Option:
     policy = HandCodedSkill(skill)
     cycle = len(policy.script.cycle)
     prefix = len(policy.script.prefix)
-    if prefix % cycle:
+    if prefix % cycle and "quantum" not in overrides:
         raise ValueError(
             f"the {skill} gait's prefix ({prefix} actions) is not a whole number of its "
-            f"{cycle}-action cycles; the option could not stop at the end of a cycle"
+            f"{cycle}-action cycles; the option could not stop at the end of a cycle "
+            "(pass quantum= to choose its stops)"
         )
     kwargs: dict[str, Any] = {
         "min_steps": max(prefix, 1),
