@@ -55,8 +55,7 @@ def tilt_candidates() -> list[Cycle]:
     out = []
     for p1 in pair1:
         for p2 in itertools.product((3, 4, 5, 6, 7), repeat=len(p1)):
-            balanced = p2.count(3) == p2.count(4) and p2.count(5) == p2.count(6)
-            if balanced and p2.count(7) >= len(p1) - 4:
+            if scripted.undoes_itself(p2) and p2.count(7) >= len(p1) - 4:
                 out.append(tuple(zip(p1, p2, strict=True)))
     return out
 
@@ -76,11 +75,7 @@ def twist_candidates() -> list[Cycle]:
 
 def start_candidates() -> list[Cycle]:
     """Every closed 4-action cycle: each pair's four moves return every actor to its level."""
-    words = [
-        w
-        for w in itertools.product(range(1, 8), repeat=4)
-        if w.count(1) == w.count(2) and w.count(3) == w.count(4) and w.count(5) == w.count(6)
-    ]
+    words = [w for w in itertools.product(range(1, 8), repeat=4) if scripted.undoes_itself(w)]
     return [tuple(zip(a, b, strict=True)) for a in words for b in words]
 
 

@@ -62,13 +62,18 @@ def flip_lateral(cycle: tuple[Pair, ...]) -> tuple[Pair, ...]:
     return tuple((swap.get(i, i), swap.get(j, j)) for i, j in cycle)
 
 
+def undoes_itself(moves: tuple[int, ...] | list[int]) -> bool:
+    """Whether one pair's moves (1-7) undo each other: as many left as right, forward as
+    backward, bend as stretch (a closed cycle, short of saturation at the range ends)."""
+    return all(moves.count(a) == moves.count(b) for a, b in ((1, 2), (3, 4), (5, 6)))
+
+
 def tilt_scripts(roll_x_neg: tuple[Pair, ...], start: tuple[Pair, ...] = ()) -> dict[str, Script]:
     """All four tilt gaits from the ``rotate_x_neg`` cycle (and an optional closed ``start``
     cycle played once first): the y tilts swap the pairs' roles, the positive tilts are the
     mirror images."""
     for pair in (0, 1):
-        moves = [p[pair] for p in start]
-        if any(moves.count(a) != moves.count(b) for a, b in ((1, 2), (3, 4), (5, 6))):
+        if not undoes_itself([p[pair] for p in start]):
             raise ValueError(
                 f"start cycle {start} is not closed: pair {pair + 1}'s moves must undo each other"
             )
