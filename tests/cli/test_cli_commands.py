@@ -120,6 +120,28 @@ def test_sweep_orient(tmp_path: Path) -> None:
     assert (out / "sweep.csv").read_text().startswith("target,seed,alpha")
 
 
+def test_sweep_on_ray_matches_local_processes(tmp_path: Path) -> None:
+    """``--ray`` runs the same trials as local processes (skipped where Ray is not installed:
+    ``pip install "dexgrip[ray]"``)."""
+    ray = pytest.importorskip("ray")
+    argv = ["sweep", "--orient", "--grid", "epsilon=0.05,0.2", "--episodes", "2"]
+    argv += ["--eval-episodes", "1", "--quiet"]
+    assert main([*argv, "--workers", "1", "--out", str(tmp_path / "local")]) == 0
+    ray.init(num_cpus=2, include_dashboard=False)
+    try:
+        assert main([*argv, "--ray", "--out", str(tmp_path / "ray")]) == 0
+    finally:
+        ray.shutdown()
+
+    def results(folder: str) -> list[dict[str, object]]:
+        rows = json.loads((tmp_path / folder / "sweep.json").read_text())
+        return [{k: v for k, v in r.items() if k not in ("wall_seconds", "folder")} for r in rows]
+
+    local, remote = results("local"), results("ray")
+    assert [r["epsilon"] for r in remote] == [0.05, 0.2]
+    assert remote == local
+
+
 def _error_line(argv: list[str], capsys: pytest.CaptureFixture[str]) -> str:
     assert main(argv) == 2
     return capsys.readouterr().err.strip().splitlines()[-1]
