@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -142,13 +143,8 @@ def test_sweep_on_ray_matches_local_processes(tmp_path: Path) -> None:
     assert remote == local
 
 
-def _error_line(argv: list[str], capsys: pytest.CaptureFixture[str]) -> str:
-    assert main(argv) == 2
-    return capsys.readouterr().err.strip().splitlines()[-1]
-
-
 def test_sweep_resume_runs_only_unfinished_trials(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    tmp_path: Path, cli_error: Callable[[list[str]], str]
 ) -> None:
     out = tmp_path / "sw"
     argv = ["sweep", "--orient", "--grid", "epsilon=0.1,0.2", "--episodes", "1"]
@@ -165,11 +161,11 @@ def test_sweep_resume_runs_only_unfinished_trials(
     assert [r["epsilon"] for r in rows] == [0.1, 0.2]
     assert rows[0]["wall_seconds"] == -1.0 and rows[1]["wall_seconds"] > 0
     assert (out / "trial-001" / "result.json").is_file()
-    assert "drop --grid" in _error_line([*resume, "--grid", "alpha=0.3"], capsys)
+    assert "drop --grid" in cli_error([*resume, "--grid", "alpha=0.3"])
     none = ["sweep", "--out", str(tmp_path / "none"), "--resume"]
-    assert "not a sweep folder" in _error_line(none, capsys)
+    assert "not a sweep folder" in cli_error(none)
     kept.write_text("{")
-    line = _error_line(resume, capsys)
+    line = cli_error(resume)
     assert "trial-000" in line and "damaged" in line and "delete it" in line
 
 

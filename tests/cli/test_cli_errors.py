@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -12,18 +13,6 @@ import pytest
 from dexgrip.cli.main import main
 
 HC = ["--skills", "hand-coded", "--episodes", "1", "--eval-episodes", "1", "--quiet"]
-
-
-def _err(argv: list[str], capsys: pytest.CaptureFixture[str]) -> str:
-    try:
-        code = main(argv)
-    except SystemExit as exc:  # argparse errors
-        code = exc.code
-    cap = capsys.readouterr()
-    assert code == 2, cap
-    lines = [ln for ln in cap.err.splitlines() if ln.strip()]
-    assert "Traceback" not in cap.err
-    return lines[-1]
 
 
 def test_subprocess_exit_code_and_one_line(tmp_path: Path) -> None:
@@ -54,11 +43,11 @@ def test_subprocess_exit_code_and_one_line(tmp_path: Path) -> None:
     ],
 )
 def test_bad_config_files(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str], toml: str, needle: str
+    tmp_path: Path, cli_error: Callable[[list[str]], str], toml: str, needle: str
 ) -> None:
     cfg = tmp_path / "c.toml"
     cfg.write_text(toml)
-    line = _err(["run", "--config", str(cfg), "--out", str(tmp_path / "o"), "--quiet"], capsys)
+    line = cli_error(["run", "--config", str(cfg), "--out", str(tmp_path / "o"), "--quiet"])
     assert needle in line
     assert not (tmp_path / "o").exists()
 
@@ -87,60 +76,56 @@ def test_bad_config_files(
         (["reproduce", "timing", "--run", "/nonexistent"], "summary.json"),
     ],
 )
-def test_bad_arguments(
-    argv: list[str], needle: str, capsys: pytest.CaptureFixture[str], tmp_path: Path
-) -> None:
-    assert needle in _err(argv, capsys)
+def test_bad_arguments(argv: list[str], needle: str, cli_error: Callable[[list[str]], str]) -> None:
+    assert needle in cli_error(argv)
 
 
-def test_sweep_ray_missing(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_sweep_ray_missing(tmp_path: Path, cli_error: Callable[[list[str]], str]) -> None:
     import importlib.util
 
     if importlib.util.find_spec("ray") is not None:
         pytest.skip("ray is installed")
     out = tmp_path / "sw"
-    line = _err(["sweep", "--orient", "--ray", "--out", str(out)], capsys)
+    line = cli_error(["sweep", "--orient", "--ray", "--out", str(out)])
     assert 'pip install "dexgrip[ray]"' in line and not out.exists()
 
 
 def test_refuses_non_empty_out_and_touches_nothing(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    tmp_path: Path, cli_error: Callable[[list[str]], str]
 ) -> None:
     out = tmp_path / "run"
     out.mkdir()
     (out / "notes.txt").write_text("mine")
-    line = _err(["run", "--out", str(out), *HC], capsys)
+    line = cli_error(["run", "--out", str(out), *HC])
     assert "not empty" in line and "--resume" in line and "--force" in line
     assert [p.name for p in out.iterdir()] == ["notes.txt"]
 
 
-def test_resume_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    assert "needs --out" in _err(["run", "--resume"], capsys)
+def test_resume_errors(tmp_path: Path, cli_error: Callable[[list[str]], str]) -> None:
+    assert "needs --out" in cli_error(["run", "--resume"])
     (tmp_path / "empty").mkdir()
-    assert "not a dexgrip run folder" in _err(
-        ["run", "--resume", "--out", str(tmp_path / "empty")], capsys
+    assert "not a dexgrip run folder" in cli_error(
+        ["run", "--resume", "--out", str(tmp_path / "empty")]
     )
     run = tmp_path / "run"
     assert main(["run", "--out", str(run), *HC, "--checkpoint-every", "1", "--no-plots"]) == 0
-    capsys.readouterr()
-    line = _err(["run", "--resume", "--out", str(run), "--seed", "3"], capsys)
+    line = cli_error(["run", "--resume", "--out", str(run), "--seed", "3"])
     assert "drop --seed" in line
     summary = (run / "summary.json").read_text()
     (run / "checkpoint" / "state.json").write_text("{ half a file")
-    line = _err(["run", "--resume", "--out", str(run), "--quiet"], capsys)
+    line = cli_error(["run", "--resume", "--out", str(run), "--quiet"])
     assert "corrupt checkpoint" in line and "--force" in line
     assert (run / "summary.json").read_text() == summary
     state = run / "checkpoint" / "state.json"
     state.write_text(json.dumps({"format": "dexgrip.checkpoint", "format_version": 1}))
-    assert "lacks" in _err(["run", "--resume", "--out", str(run), "--quiet"], capsys)
+    assert "lacks" in cli_error(["run", "--resume", "--out", str(run), "--quiet"])
 
 
-def test_corrupt_agent_and_options(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_corrupt_agent_and_options(tmp_path: Path, cli_error: Callable[[list[str]], str]) -> None:
     run = tmp_path / "run"
     assert main(["run", "--out", str(run), *HC, "--no-plots"]) == 0
-    capsys.readouterr()
     (run / "orient_agent.npz").write_bytes(b"PK\x03\x04 not really a zip")
-    assert "orient_agent.npz" in _err(["evaluate", str(run), "--episodes", "1"], capsys)
+    assert "orient_agent.npz" in cli_error(["evaluate", str(run), "--episodes", "1"])
     (run / "options" / "manifest.json").write_text("{}")
-    line = _err(["evaluate", "--options", str(run / "options"), "--agent", "x.npz"], capsys)
+    line = cli_error(["evaluate", "--options", str(run / "options"), "--agent", "x.npz"])
     assert "x.npz" in line or "manifest" in line
