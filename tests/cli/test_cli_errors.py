@@ -80,6 +80,29 @@ def test_bad_arguments(argv: list[str], needle: str, cli_error: Callable[[list[s
     assert needle in cli_error(argv)
 
 
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["run", "--set", "option.max_steps=-3"], "option.max_steps: option lift: need"),
+        (["run", "--skills", "hand-coded", "--set", "option.max_steps=0"], "option.max_steps"),
+        (["run", "--skills", "OPTS"], "manifest format version 9"),
+        (["train-orient", "--options", "OPTS"], "manifest format version 9"),
+    ],
+)
+def test_bad_options_stop_before_the_run_folder_is_made(
+    argv: list[str], needle: str, tmp_path: Path, cli_error: Callable[[list[str]], str]
+) -> None:
+    from dexgrip.hierarchy import OptionSet
+
+    opts = OptionSet.hand_coded().save(tmp_path / "opts")
+    manifest = json.loads((opts / "manifest.json").read_text())
+    (opts / "manifest.json").write_text(json.dumps({**manifest, "format_version": 9}))
+    out = tmp_path / "run"
+    argv = [str(opts) if a == "OPTS" else a for a in argv]
+    assert needle in cli_error([*argv, "--out", str(out)])
+    assert not out.exists()  # so the corrected command can use the same --out
+
+
 def test_sweep_ray_missing(tmp_path: Path, cli_error: Callable[[list[str]], str]) -> None:
     import importlib.util
 

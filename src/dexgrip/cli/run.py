@@ -87,8 +87,11 @@ def _execute(args: argparse.Namespace, extra: dict[str, Any], command: str) -> i
     else:
         cfg = resolve(build_layer(args, extra), source=str(args.config or "flags"))
     out = args.out or default_run_dir()
-    if not args.quiet:
-        echo(f"run folder: {out}", file=sys.stderr)
+
+    def announce(folder: Path) -> None:
+        if not args.quiet:
+            echo(f"run folder: {folder}", file=sys.stderr)
+
     try:
         summary = run_pipeline(
             out,
@@ -98,6 +101,7 @@ def _execute(args: argparse.Namespace, extra: dict[str, Any], command: str) -> i
             quiet=args.quiet,
             command=command,
             plots=not args.no_plots,
+            on_start=announce,
         )
     except KeyboardInterrupt:
         echo(

@@ -170,6 +170,29 @@ def _finished_skill(folder: RunFolder, skill: str) -> dict[str, Any] | None:
     return read_json(meta, f"metrics of skill {skill}")
 
 
+def check_options(cfg: PipelineConfig) -> None:
+    """Fail before anything is written if the run's options cannot be built: ``[option]``
+    values the options refuse (:class:`ConfigError` naming them), or an options folder that
+    does not load (:class:`~dexgrip.hierarchy.OptionSetError` naming the file)."""
+    from dexgrip.hierarchy import Option, OptionSet, OptionSetError
+
+    term = dict(cfg.option)
+    try:
+        if cfg.skills == "learned":  # agents, and the gaits qualification may fall back to
+            for s in SKILLS:
+                Option(s, policy=None, **{"stop_at_home": True, **term})
+            OptionSet.hand_coded(**term)
+        elif cfg.skills == "hand-coded":
+            OptionSet.hand_coded(**term)
+        else:
+            OptionSet.load(cfg.skills).with_termination(**term)
+    except OptionSetError:
+        raise
+    except (TypeError, ValueError) as exc:
+        keys = ", ".join(f"option.{k}" for k in term) or "[option]"
+        raise ConfigError(f"{keys}: {exc}; fix the value") from None
+
+
 def freezable_config(cfg: PipelineConfig, warn: Callable[[str], None] | None = None) -> Any:
     """``cfg``, or - if its skills' observation mode cannot be frozen into options and the
     user did not ask for that mode - ``cfg`` with ``skill.observation = "measured"`` (and a
@@ -177,6 +200,7 @@ def freezable_config(cfg: PipelineConfig, warn: Callable[[str], None] | None = N
     """
     from dataclasses import replace
 
+    check_options(cfg)  # an [option] value is not an observation problem
     try:
         check_skills_freezable(cfg)
         return cfg
@@ -601,12 +625,15 @@ def run_pipeline(
     quiet: bool = False,
     command: str = "dexgrip run",
     plots: bool = True,
+    on_start: Callable[[Path], None] | None = None,
 ) -> dict[str, Any]:
     """Run the main job into ``out_dir`` (see the module docstring); returns the summary.
 
     ``resume`` continues the run in ``out_dir`` with its own config (``config`` must then be
     ``None`` or equal); ``force`` reuses a non-empty folder from scratch. Without either a
-    non-empty folder is refused (:class:`RunFolderError`) and nothing in it is touched.
+    non-empty folder is refused (:class:`RunFolderError`) and nothing in it is touched; nor is
+    anything written when the config or the options are bad. ``on_start(folder)`` is called
+    once the checks passed and the folder is in use.
     """
     folder = RunFolder(out_dir)
     t_start = time.perf_counter()
@@ -628,10 +655,14 @@ def run_pipeline(
         cfg = config or PipelineConfig()
         if cfg.skills == "learned":
             cfg = freezable_config(cfg, warn=lambda m: print(m, file=sys.stderr, flush=True))
+        else:
+            check_options(cfg)
         folder.prepare(force=force)
         write_run_config(folder, cfg)
         spent = 0.0
     folder.write_meta(command, "running", wall_seconds=spent)
+    if on_start is not None:
+        on_start(folder.path)
 
     control_period = 0.2
     skill_records: dict[str, dict[str, Any]] = {}
@@ -703,7 +734,12 @@ def run_pipeline(
         try:
             write_plots(folder)
         except ImportError:
-            pass  # matplotlib missing: pip install "dexgrip[plot]"; the CSVs are there
+            if not quiet:
+                print(
+                    'dexgrip: no plots (matplotlib is missing: pip install "dexgrip[plot]"); '
+                    f"the curves are in {folder.curves_dir}",
+                    file=sys.stderr,
+                )
     folder.write_meta(command, "done", wall_seconds=wall)
     return summary
 
