@@ -96,7 +96,7 @@ def test_render_gif(tmp_path: Path, run_dir: Path) -> None:
     assert main(argv) == 0 and mp4.stat().st_size > 0
 
 
-def test_train_skill(tmp_path: Path) -> None:
+def test_train_skill(tmp_path: Path, run_dir: Path, cli_error: Callable[[list[str]], str]) -> None:
     out = tmp_path / "skill"
     argv = ["train-skill", "rotate_left", "--episodes", "2", "--eval-episodes", "1", "--quiet"]
     argv += ["--set", "demo_episodes=0", "--set", "max_steps=5", "--out", str(out)]
@@ -106,6 +106,11 @@ def test_train_skill(tmp_path: Path) -> None:
     assert (out / "rotate_left.npz").is_file() and (out / "rotate_left.csv").is_file()
     agent = str(out / "rotate_left.npz")
     assert main(["evaluate", "--skill", "rotate_left", "--agent", agent, "--episodes", "1"]) == 0
+    line = cli_error(["evaluate", "--skill", "lift", "--agent", agent, "--episodes", "1"])
+    assert "trained for skill 'rotate_left'" in line and "--skill rotate_left" in line
+    high_level = str(run_dir / "orient_agent.npz")
+    line = cli_error(["evaluate", "--skill", "lift", "--agent", high_level, "--episodes", "1"])
+    assert "not a skill agent" in line and "Discrete(33)" in line
     gif = str(tmp_path / "learned.gif")
     argv = ["render", "--skill", "rotate_left", "--agent", agent, "--steps", "2", "--width", "32"]
     assert main([*argv, "--height", "24", "--out", gif]) == 0

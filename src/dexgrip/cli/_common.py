@@ -194,8 +194,10 @@ def set_mujoco_gl() -> None:
 def load_skill_policy(agent: Path | None, skill: str) -> tuple[Any, str]:
     """``(policy, observation mode)``: the hand-coded gait, or a saved skill agent.
 
-    The mode is read from a ``SKILL.json`` beside the agent (written by ``train-skill`` and
-    ``run``), else inferred: 24 observed levels = ``"both"``, 12 = ``"measured"``.
+    The skill and observation mode are read from ``SKILL.json`` beside the agent (a run's
+    ``skills/``) or ``config.json`` in its folder (``train-skill``); a file trained for another
+    skill, or one that is not a skill agent, is a :class:`CliError`. Without a record the mode
+    is inferred: 24 observed levels = ``"both"``, 12 = ``"measured"``.
     """
     if agent is None:
         from dexgrip.envs.scripted import HandCodedSkill
@@ -204,16 +206,35 @@ def load_skill_policy(agent: Path | None, skill: str) -> tuple[Any, str]:
     import json
 
     from dexgrip.agents import load_agent
+    from dexgrip.hierarchy.options import (
+        SKILL_ACTION_SPACE,
+        SKILL_BOTH_OBSERVATION_SPACE,
+        SKILL_OBSERVATION_SPACE,
+    )
 
     require_file(agent, "agent file", "give a skill agent (.npz)")
     policy = load_agent(agent)
-    mode = ""
-    meta = agent.with_suffix(".json")
-    if meta.is_file():
+    spaces = (SKILL_OBSERVATION_SPACE, SKILL_BOTH_OBSERVATION_SPACE)
+    if policy.observation_space not in spaces or policy.action_space != SKILL_ACTION_SPACE:
+        raise CliError(
+            f"{agent} is not a skill agent (it acts on {policy.observation_space} with "
+            f"{policy.action_space}); give a skill's .npz (train-skill, or a run's skills/)"
+        )
+    mode, trained_for = "", ""
+    # SKILL.json beside a run's skills/SKILL.npz; config.json in a train-skill folder
+    for meta in (agent.with_suffix(".json"), agent.parent / "config.json"):
         try:
-            mode = str(json.loads(meta.read_text(encoding="utf-8"))["config"]["observation"])
-        except (ValueError, KeyError, TypeError):
-            mode = ""
+            record = json.loads(meta.read_text(encoding="utf-8"))
+            trained_for = str(record["skill"])
+            mode = str(record["config"]["observation"])
+            break
+        except (OSError, ValueError, KeyError, TypeError):
+            mode, trained_for = "", ""
+    if trained_for and trained_for != skill:
+        raise CliError(
+            f"{agent} was trained for skill {trained_for!r} ({meta.name}), not {skill!r}; "
+            f"pass --skill {trained_for} or that skill's agent"
+        )
     if not mode:
         shape = getattr(policy.observation_space, "shape", None) or (0,)
         mode = "both" if shape[0] == 24 else "measured"
