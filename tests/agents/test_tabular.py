@@ -486,3 +486,15 @@ def test_agents_follow_the_protocol(cls: type) -> None:
     agent = make(cls, Chain(2), alpha=0.1, gamma=0.9, epsilon=0.1)
     assert isinstance(agent, Agent)
     assert AGENTS[cls.algorithm] is cls
+
+
+@pytest.mark.parametrize("cls", [QLearning, Sarsa, QLambda, SarsaLambda])
+@pytest.mark.parametrize("reward", [float("nan"), float("inf")])
+def test_non_finite_reward_is_refused_before_learning(cls: Any, reward: float) -> None:
+    agent = cls(spaces.Discrete(3), spaces.Discrete(2), alpha=0.5, gamma=0.9, epsilon=0.0, seed=0)
+    agent.start(0)
+    before = agent.table.values(agent.table.find(0)).copy()
+    with pytest.raises(ValueError, match="not finite"):
+        agent.step(reward, 1, False, False)
+    assert agent.total_steps == 0
+    np.testing.assert_array_equal(agent.table.values(agent.table.find(0)), before)

@@ -58,6 +58,27 @@ def test_multidiscrete_rejects_outside(obs: np.ndarray) -> None:
 
 
 @pytest.mark.parametrize(
+    ("space", "obs"),
+    [
+        (spaces.Discrete(5), 3.7),
+        (spaces.Discrete(5), float("nan")),
+        (spaces.MultiDiscrete([5, 5]), [1, float("nan")]),
+        (spaces.MultiDiscrete([5, 5]), np.array([2.5, 1.0])),
+        (spaces.MultiDiscrete([5, 5]), np.array([np.inf, 1.0])),
+    ],
+)
+def test_nan_and_fractions_are_refused_not_truncated(space: spaces.Space, obs: object) -> None:
+    with pytest.raises(ValueError, match="not whole numbers"):
+        StateIndexer(space)(obs)
+
+
+def test_whole_floats_index_like_integers() -> None:
+    assert StateIndexer(spaces.Discrete(5))(3.0) == 3
+    multi = StateIndexer(spaces.MultiDiscrete([5, 5]))
+    assert multi(np.array([2.0, 1.0])) == multi(np.array([2, 1])) == 11
+
+
+@pytest.mark.parametrize(
     "space",
     [spaces.Box(0, 1, (2,)), spaces.Dict({"a": spaces.Discrete(2)}), spaces.MultiBinary(3)],
 )

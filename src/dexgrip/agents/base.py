@@ -159,9 +159,15 @@ class BaseAgent(abc.ABC):
         """Learn from the transition that the last action caused; next action or ``None``."""
         if not self._in_episode:
             raise RuntimeError("step() called outside an episode; call start(obs) first")
+        r = float(reward)
+        if not np.isfinite(r):
+            raise ValueError(
+                f"reward {reward!r} is not finite; nothing was learned from this step (check "
+                "the env's reward terms)"
+            )
         self.total_steps += 1
         done = bool(terminated) or bool(truncated)
-        action = self._step(float(reward), next_obs, bool(terminated), done)
+        action = self._step(r, next_obs, bool(terminated), done)
         if done:
             self._clear_episode()
             self._in_episode = False

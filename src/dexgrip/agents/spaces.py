@@ -72,19 +72,39 @@ class StateIndexer:
         self.space = space
 
     def __call__(self, obs: Any) -> int:
-        """Flat state index of ``obs``."""
+        """Flat state index of ``obs`` (integers; NaN or fractions are a ``ValueError``)."""
         if not self._multi:
+            if not isinstance(obs, (int, np.integer)):
+                obs = self._integral(obs)
             s = int(obs) - self._start
             if not 0 <= s < self.n_states:
                 raise ValueError(f"observation {obs!r} outside {self.space!r}")
             return s
-        d = np.asarray(obs, dtype=np.int64).reshape(-1)
+        a = np.asarray(obs)
+        if a.dtype.kind not in "iub":
+            a = self._integral(a)
+        d = a.astype(np.int64, copy=False).reshape(-1)
         if d.shape != self._nvec.shape:
             raise ValueError(f"observation {obs!r} outside {self.space!r} (wrong size)")
         d = d - self._start_vec
         if d.min() < 0 or (d >= self._nvec).any():
             raise ValueError(f"observation {obs!r} outside {self.space!r}")
         return int(d @ self._strides)
+
+    def _integral(self, obs: Any) -> Any:
+        """``obs`` if its values are whole numbers, else a ``ValueError`` naming it."""
+        try:
+            a = np.asarray(obs, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"observation {obs!r} is not numeric; {self.space!r} expected"
+            ) from None
+        if not (np.isfinite(a).all() and (a == np.round(a)).all()):
+            raise ValueError(
+                f"observation {obs!r} is not whole numbers (NaN, inf or a fraction); "
+                f"{self.space!r} expected"
+            )
+        return a.astype(np.int64) if a.ndim else int(a)
 
     def observation(self, index: int) -> np.ndarray | int:
         """Inverse of ``__call__``: the observation with flat index ``index``."""
