@@ -146,6 +146,28 @@ def test_agent_for_other_spaces_is_refused(tmp_path: Path, make_agent_options) -
         OptionSet.load(folder)
 
 
+def test_option_refuses_an_agent_of_the_other_observation_mode() -> None:
+    import gymnasium as gym
+
+    from dexgrip.hierarchy.options import SKILL_BOTH_OBSERVATION_SPACE, Option
+
+    both = SarsaLambda(
+        SKILL_BOTH_OBSERVATION_SPACE, SKILL_ACTION_SPACE, alpha=0.1, gamma=0.9, epsilon=0.1
+    )
+    with pytest.raises(ValueError, match="pass observation='both'"):
+        Option("rotate_right", both)  # saving worked, loading failed, before the check
+    measured = SarsaLambda(
+        SKILL_OBSERVATION_SPACE, SKILL_ACTION_SPACE, alpha=0.1, gamma=0.9, epsilon=0.1
+    )
+    with pytest.raises(ValueError, match="pass observation='measured'"):
+        Option("rotate_right", measured, observation="both")
+    other = SarsaLambda(
+        gym.spaces.Discrete(5), SKILL_ACTION_SPACE, alpha=0.1, gamma=0.9, epsilon=0.1
+    )
+    with pytest.raises(ValueError, match="use a skill agent"):
+        Option("lift", other)
+
+
 def test_agent_entry_without_checksum_is_refused(tmp_path: Path, make_agent_options) -> None:
     folder = make_agent_options().save(tmp_path / "opts")
     manifest = json.loads((folder / "manifest.json").read_text())

@@ -117,6 +117,18 @@ class Option:
                 f"option {self.skill}: observation={self.observation!r} is not one of "
                 f"{OBSERVATIONS}"
             )
+        space = getattr(self.policy, "observation_space", None)
+        wanted = (
+            SKILL_BOTH_OBSERVATION_SPACE if self.observation == "both" else SKILL_OBSERVATION_SPACE
+        )
+        if space is not None and space != wanted:
+            other = "measured" if self.observation == "both" else "both"
+            fits_other = space in (SKILL_OBSERVATION_SPACE, SKILL_BOTH_OBSERVATION_SPACE)
+            hint = f"pass observation={other!r}" if fits_other else "use a skill agent"
+            raise ValueError(
+                f"option {self.skill}: its agent observes {space}, but observation="
+                f"{self.observation!r} feeds it {wanted}; {hint}"
+            )
         if self.initiation not in INITIATION_SETS:
             raise ValueError(
                 f"option {self.skill}: initiation={self.initiation!r} is not one of "
