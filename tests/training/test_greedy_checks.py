@@ -115,3 +115,20 @@ def test_the_rule_policy_passes_a_check_on_the_gripper() -> None:
         assert (successes, attempts) == (4, 4) and 30 <= low_level <= 120
     finally:
         env.close()
+
+
+@pytest.mark.parametrize(
+    ("changes", "stable", "last"),
+    [
+        ([1, 1, 0, 1] + [0] * 10, 4, 4),  # held from episode 4 on for 10 episodes
+        ([1] + [0] * 10 + [1, 0], 1, 12),  # a late flip: stable after 1, last change 12
+        ([1, 0, 0, 1] * 5, None, 20),  # never 10 episodes without a change
+        ([0] * 5, None, 0),  # too few episodes to tell
+    ],
+)
+def test_stable_after_and_last_change(changes: list[int], stable: int | None, last: int) -> None:
+    from dexgrip.training.hierarchical import OrientEpisodes
+
+    episodes = OrientEpisodes.from_rows([[1, 8, 0, True, -8.0, c] for c in changes])
+    assert episodes.stable_after == stable
+    assert episodes.last_change == last

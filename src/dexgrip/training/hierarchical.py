@@ -62,17 +62,16 @@ class OrientEpisodes:
     STABLE_WINDOW: int = 10
 
     @property
-    def stable_after(self) -> int:
+    def stable_after(self) -> int | None:
         """Episodes until the greedy policy first held for :attr:`STABLE_WINDOW` episodes in a
-        row (no change of its action in any state the agent visited); the number of episodes
-        when it never did. A late flip between two near-equal options does not reset it; see
-        :attr:`last_change` for the last change of all."""
+        row (no change of its action in any state the agent visited); ``None`` when it never
+        did (also when there were fewer episodes than that). A late flip between two near-equal
+        options does not reset it; see :attr:`last_change` for the last change of all."""
         changed = self.greedy_changes > 0
-        n = changed.size
-        for start in range(n - self.STABLE_WINDOW + 1):
+        for start in range(changed.size - self.STABLE_WINDOW + 1):
             if not changed[start : start + self.STABLE_WINDOW].any():
                 return start
-        return n
+        return None
 
     @property
     def last_change(self) -> int:

@@ -777,6 +777,8 @@ def summary_table(summary: Mapping[str, Any]) -> str:
             cell = f"{v:.1f}"
         elif v is None and k == "robust_after":
             cell = "never" if summary.get("greedy_checks") else "no checks"
+        elif v is None and k == "stable_after":
+            cell = "never"
         else:
             cell = str(v)
         lines.append(f"{k:<28} {cell:>12} {PAPER[k]:>18}")
