@@ -166,8 +166,9 @@ def test_not_an_agent_file(tmp_path: Path) -> None:
         load_agent(plain)
     text = tmp_path / "text.npz"
     text.write_text("hello")
-    with pytest.raises(AgentFileError, match=r"text\.npz"):
+    with pytest.raises(AgentFileError, match=r"text\.npz.*not an \.npz archive") as err:
         load_agent(text)
+    assert "allow_pickle" not in str(err.value)  # never advise loading pickles
     npy = tmp_path / "single.npz"
     with npy.open("wb") as fh:
         np.save(fh, np.zeros(3))
@@ -181,8 +182,9 @@ def test_pickled_arrays_are_never_loaded(tmp_path: Path) -> None:
     path = tmp_path / "evil.npz"
     meta = np.frombuffer(json.dumps({"format": "dexgrip.agent"}).encode(), dtype=np.uint8)
     np.savez(path, __metadata__=meta, q=np.array([{"x": 1}], dtype=object))
-    with pytest.raises(AgentFileError, match=r"corrupt|pickle"):
+    with pytest.raises(AgentFileError, match="never loads") as err:
         load_agent(path)
+    assert "allow_pickle" not in str(err.value)
     with pytest.raises(TypeError, match="object"):
         persistence.write_agent_file(path, {"q": np.array([None])}, {"algorithm": "X"})
 
