@@ -103,14 +103,14 @@ def read_agent_file(
     path = Path(path)
     if not path.is_file():
         raise AgentFileError(f"{path}: no such agent file")
-    with open(path, "rb") as fh:
-        magic = fh.read(6)
-    if not magic.startswith(b"PK\x03\x04"):  # else numpy guesses a pickle, suggests loading it
-        what = "a single .npy array" if magic == b"\x93NUMPY" else "not an .npz archive"
-        raise AgentFileError(
-            f"{path}: not a dexgrip agent file ({what}); give a file an agent's save() wrote"
-        )
     try:
+        with open(path, "rb") as fh:
+            magic = fh.read(6)
+        if not magic.startswith(b"PK\x03\x04"):  # numpy would guess a pickle, suggest loading it
+            what = "a single .npy array" if magic == b"\x93NUMPY" else "not an .npz archive"
+            raise AgentFileError(
+                f"{path}: not a dexgrip agent file ({what}); give a file an agent's save() wrote"
+            )
         data = np.load(path, allow_pickle=False)
         with data:
             if _META_KEY not in data.files:
@@ -119,7 +119,7 @@ def read_agent_file(
     except AgentFileError:
         raise
     except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError) as exc:
-        if "pickle" in str(exc):
+        if isinstance(exc, ValueError) and "allow_pickle" in str(exc):
             raise AgentFileError(
                 f"{path}: holds object (pickled) arrays, which dexgrip never loads; not a file "
                 "an agent's save() wrote"

@@ -82,7 +82,7 @@ class StateIndexer:
             return s
         a = np.asarray(obs)
         if a.dtype.kind not in "iub":
-            a = self._integral(a)
+            a = self._integral(obs)
         d = a.astype(np.int64, copy=False).reshape(-1)
         if d.shape != self._nvec.shape:
             raise ValueError(f"observation {obs!r} outside {self.space!r} (wrong size)")
@@ -101,9 +101,11 @@ class StateIndexer:
             ) from None
         if not (np.isfinite(a).all() and (a == np.round(a)).all()):
             raise ValueError(
-                f"observation {obs!r} is not whole numbers (NaN, inf or a fraction); "
+                f"observation {obs!r} is not whole numbers (NaN, inf, None or a fraction); "
                 f"{self.space!r} expected"
             )
+        if not (np.abs(a) < 2.0**62).all():
+            raise ValueError(f"observation {obs!r} outside {self.space!r}")
         return a.astype(np.int64) if a.ndim else int(a)
 
     def observation(self, index: int) -> np.ndarray | int:

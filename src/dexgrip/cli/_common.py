@@ -235,7 +235,10 @@ def load_skill_policy(agent: Path | None, skill: str) -> tuple[Any, str]:
             f"{agent} was trained for skill {trained_for!r} ({meta.name}), not {skill!r}; "
             f"pass --skill {trained_for} or that skill's agent"
         )
-    if not mode:
-        shape = getattr(policy.observation_space, "shape", None) or (0,)
-        mode = "both" if shape[0] == 24 else "measured"
-    return policy, mode
+    both = policy.observation_space == SKILL_BOTH_OBSERVATION_SPACE
+    if mode and mode != ("both" if both else "measured"):
+        raise CliError(
+            f"{meta} says observation {mode!r}, but {agent.name} observes "
+            f"{policy.observation_space}; the record does not belong to this agent"
+        )
+    return policy, mode or ("both" if both else "measured")

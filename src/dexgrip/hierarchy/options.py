@@ -35,6 +35,7 @@ from gymnasium import spaces
 from dexgrip._atomic import atomic_write_json, read_format_json
 from dexgrip._version import __version__
 from dexgrip.agents import AgentFileError, load_agent
+from dexgrip.agents.base import BaseAgent
 from dexgrip.constants import N_ACTORS, SKILLS
 from dexgrip.envs.actions import N_ACTIONS
 from dexgrip.envs.levels import N_LEVELS
@@ -117,7 +118,7 @@ class Option:
                 f"option {self.skill}: observation={self.observation!r} is not one of "
                 f"{OBSERVATIONS}"
             )
-        space = getattr(self.policy, "observation_space", None)
+        space = self.policy.observation_space if isinstance(self.policy, BaseAgent) else None
         wanted = (
             SKILL_BOTH_OBSERVATION_SPACE if self.observation == "both" else SKILL_OBSERVATION_SPACE
         )

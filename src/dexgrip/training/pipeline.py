@@ -177,11 +177,11 @@ def check_options(cfg: PipelineConfig) -> None:
     from dexgrip.hierarchy import Option, OptionSet, OptionSetError
 
     term = dict(cfg.option)
+    given = ", ".join(f"option.{k}={v!r}" for k, v in term.items()) or "[option]"
     try:
-        if cfg.skills == "learned":  # agents, and the gaits qualification may fall back to
+        if cfg.skills == "learned":
             for s in SKILLS:
                 Option(s, policy=None, **{"stop_at_home": True, **term})
-            OptionSet.hand_coded(**term)
         elif cfg.skills == "hand-coded":
             OptionSet.hand_coded(**term)
         else:
@@ -189,8 +189,16 @@ def check_options(cfg: PipelineConfig) -> None:
     except OptionSetError:
         raise
     except (TypeError, ValueError) as exc:
-        keys = ", ".join(f"option.{k}" for k in term) or "[option]"
-        raise ConfigError(f"{keys}: {exc}; fix the value") from None
+        raise ConfigError(f"{given}: {exc}; fix the value") from None
+    if cfg.skills == "learned" and cfg.qualify_episodes:
+        try:  # qualification compares every learned skill with its gait and may fall back to it
+            OptionSet.hand_coded(**term)
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(
+                f"{given}: the hand-coded gaits that qualification compares the learned skills "
+                f"with (and falls back to) refuse it: {exc}; fix the value or set "
+                "run.qualify_episodes=0"
+            ) from None
 
 
 def freezable_config(cfg: PipelineConfig, warn: Callable[[str], None] | None = None) -> Any:
@@ -778,7 +786,8 @@ def summary_table(summary: Mapping[str, Any]) -> str:
         elif v is None and k == "robust_after":
             cell = "never" if summary.get("greedy_checks") else "no checks"
         elif v is None and k == "stable_after":
-            cell = "never"
+            few = summary.get("train_episodes", 10) < 10  # OrientEpisodes.STABLE_WINDOW
+            cell = "too few episodes" if few else "never"
         else:
             cell = str(v)
         lines.append(f"{k:<28} {cell:>12} {PAPER[k]:>18}")
