@@ -44,7 +44,7 @@ import numpy as np
 
 from dexgrip.constants import SKILLS
 from dexgrip.training.config import ConfigError, PipelineConfig, dump_toml, resolve
-from dexgrip.training.hierarchical import robust_after
+from dexgrip.training.hierarchical import OrientEpisodes, robust_after
 from dexgrip.training.run_folder import (
     RunFolder,
     RunFolderError,
@@ -461,8 +461,6 @@ def _rows_of(res: Any) -> list[list[Any]]:
 
 
 def _episodes_from_rows(rows: list[list[Any]]) -> Any:
-    from dexgrip.training.hierarchical import OrientEpisodes
-
     return OrientEpisodes.from_rows(rows)
 
 
@@ -786,7 +784,7 @@ def summary_table(summary: Mapping[str, Any]) -> str:
         elif v is None and k == "robust_after":
             cell = "never" if summary.get("greedy_checks") else "no checks"
         elif v is None and k == "stable_after":
-            few = summary.get("train_episodes", 10) < 10  # OrientEpisodes.STABLE_WINDOW
+            few = summary.get("train_episodes", 0) < OrientEpisodes.STABLE_WINDOW
             cell = "too few episodes" if few else "never"
         else:
             cell = str(v)
