@@ -185,14 +185,28 @@ def test_reproduce_timing_and_fig7(run_dir: Path, tmp_path: Path) -> None:
     assert (f7 / "fig7.csv").read_text().splitlines()[0].startswith("seed,episode")
 
 
-def test_hw_over_a_simulated_controller(run_dir: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_hw_over_a_simulated_controller(
+    run_dir: Path, capsys: pytest.CaptureFixture[str], cli_error: Callable[[list[str]], str]
+) -> None:
     from dexgrip.backends.can.testing import ThreadGuard
 
     with ThreadGuard():
         assert main(["hw", "check", "--sim"]) == 0
         assert main(["hw", "jog", "--sim", "--finger", "2", "--actor", "bend", "--deg", "5"]) == 0
         assert main(["hw", "run", "--sim", "--run", str(run_dir), "--max-options", "1"]) == 0
-    out = capsys.readouterr().out
+        out = capsys.readouterr().out
+        assert main(["hw", "run", "--sim", "--skill", "rotate_left", "--steps", "3"]) == 0
+        assert "episode 0: 3 actions" in capsys.readouterr().out
+        wrong = [
+            "hw",
+            "run",
+            "--sim",
+            "--skill",
+            "lift",
+            "--agent",
+            str(run_dir / "orient_agent.npz"),
+        ]
+        assert "not a skill agent" in cli_error(wrong)
     assert "check ok" in out and "finger 2 bend" in out and "episode 0" in out
 
 

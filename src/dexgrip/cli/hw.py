@@ -188,12 +188,14 @@ def cmd_run(args: argparse.Namespace) -> int:
     """Run a policy on the gripper (greedy, no learning)."""
     import gymnasium as gym
 
+    if args.skill is not None:  # a bad agent file fails before the bus is opened
+        from dexgrip.cli._common import load_skill_policy
+
+        policy, mode = load_skill_policy(args.agent, args.skill)
     with open_backend(args) as be:
         if args.skill is not None:
-            from dexgrip.cli._common import load_skill_policy
             from dexgrip.training.skills import skill_observation
 
-            policy, mode = load_skill_policy(args.agent, args.skill)
             env = gym.make("dexgrip/Skill-v0", skill=args.skill, backend=be)
             try:
                 for ep in range(args.episodes):
