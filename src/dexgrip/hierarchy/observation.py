@@ -156,7 +156,8 @@ class HighLevelObserver:
             quadrant = _quadrant(azimuth)
             if self.quadrant_margin > 0 and previous is not None and not previous.on_top:
                 kept = int(previous.orientation[1])
-                if abs(_wrap(azimuth - _CENTRES[kept])) < 45.0 + self.quadrant_margin:
+                centre = 90.0 * (kept % 4)  # the azimuth quadrant ``kept`` faces
+                if abs(_wrap(azimuth - centre)) < 45.0 + self.quadrant_margin:
                     quadrant = kept
             orientation = f"q{quadrant}_{'high' if elevation >= 0 else 'low'}"
         return HighLevelState(level, orientation, elevation, azimuth, heading_error)
@@ -169,10 +170,6 @@ class HighLevelObserver:
             and state.elevation >= 90.0 - self.top_tolerance
             and abs(state.heading_error) <= self.heading_tolerance
         )
-
-
-#: Azimuth (deg) each quadrant's target faces: 1 = +y, 2 = -x, 3 = -y, 4 = +x.
-_CENTRES = {1: 90.0, 2: 180.0, 3: -90.0, 4: 0.0}
 
 
 def _quadrant(azimuth: float) -> int:
