@@ -86,6 +86,10 @@ def test_bad_arguments(argv: list[str], needle: str, cli_error: Callable[[list[s
         (["run", "--set", "option.max_steps=-3"], "option.max_steps=-3: option lift: need"),
         (["run", "--set", "option.max_steps=5"], "gaits that qualification compares"),
         (["run", "--skills", "hand-coded", "--set", "option.max_steps=0"], "option.max_steps"),
+        (
+            ["run", "--set", "option.twist_initiation=sideways"],
+            "option.twist_initiation='sideways': option rotate_right: initiation='sideways'",
+        ),
         (["run", "--skills", "OPTS"], "manifest format version 9"),
         (["train-orient", "--options", "OPTS"], "manifest format version 9"),
     ],

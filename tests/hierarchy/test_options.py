@@ -184,3 +184,28 @@ def test_bad_option_settings() -> None:
         hand_coded_option("lift", min_steps=50)
     with pytest.raises(OptionSetError, match="one option per skill"):
         OptionSet([hand_coded_option("lift")])
+
+
+def test_initiation_sets_by_skill_and_twist_override(tmp_path: Path) -> None:
+    options = OptionSet.hand_coded()
+    assert [o.initiation for o in options] == [
+        "down", "held", "held", "held", "held", "top", "top", "held"
+    ]  # fmt: skip
+    lift, tilt, twist = options[0], options[1], options[5]
+    # (held, on_top) -> can start
+    assert [lift.can_start(h, t) for h, t in ((False, False), (True, False), (True, True))] == [
+        True, False, False
+    ]  # fmt: skip
+    assert [tilt.can_start(h, t) for h, t in ((False, False), (True, False), (True, True))] == [
+        False, True, True
+    ]  # fmt: skip
+    assert [twist.can_start(h, t) for h, t in ((False, True), (True, False), (True, True))] == [
+        False, False, True
+    ]  # fmt: skip
+    anywhere = options.with_termination(twist_initiation="held")
+    assert [o.initiation for o in anywhere] == ["down"] + ["held"] * 7
+    assert anywhere[6].can_start(True, False)
+    loaded = OptionSet.load(anywhere.save(tmp_path / "opts"))
+    assert [o.initiation for o in loaded] == ["down"] + ["held"] * 7
+    with pytest.raises(ValueError, match="initiation='sideways'"):
+        OptionSet.hand_coded(twist_initiation="sideways")

@@ -13,7 +13,7 @@ import dexgrip
 from dexgrip.agents import QLearning
 from dexgrip.agents.smdp import SMDPQLearning
 from dexgrip.backends import MujocoBackend
-from dexgrip.hierarchy import OrientEnv
+from dexgrip.hierarchy import OptionSet, OrientEnv
 from dexgrip.hierarchy.observation import HEIGHT_STATES, ORIENTATION_STATES
 from dexgrip.training import train
 from dexgrip.training.hierarchical import evaluate_orient, train_orient
@@ -87,6 +87,27 @@ def test_info_counts_steps_and_drops() -> None:
     assert info["high_level_state"][0] != "down"
     assert info["low_level_steps"] >= 10
     env.close()
+
+
+def test_twists_start_only_with_the_target_on_top() -> None:
+    env = OrientEnv(start="grasp")
+    _, info = env.reset(seed=0, options={"ball_quat": (0.0, 1.0, 0.0, 0.0)})  # logo down
+    assert info["high_level_state"][1].endswith("_low")
+    assert info["action_mask"].tolist() == [0, 1, 1, 1, 1, 0, 0, 1]
+    before = env.backend.read().ball_quat
+    _, reward, _, _, info = env.step(5)  # declined: one pause, the ball stays where it was
+    assert (info["duration"], reward) == (1, -1.0)
+    assert np.allclose(env.backend.read().ball_quat, before, atol=0.02)
+    _, info = env.reset(seed=0, options={"ball_quat": (0.7071, 0.0, 0.0, 0.7071)})  # on top
+    assert info["high_level_state"][1] in ("top_ccw", "top_cw")
+    assert info["action_mask"].tolist() == [0, 1, 1, 1, 1, 1, 1, 1]
+    _, _, _, _, info = env.step(5 if info["high_level_state"][1] == "top_ccw" else 6)
+    assert info["duration"] > 1
+    env.close()
+    anywhere = OrientEnv(OptionSet.hand_coded(twist_initiation="held"))
+    _, info = anywhere.reset(seed=0, options={"start": "grasp", "ball_quat": (0, 1, 0, 0)})
+    assert info["action_mask"].tolist() == [0, 1, 1, 1, 1, 1, 1, 1]
+    anywhere.close()
 
 
 class GlitchyImu(MujocoBackend):

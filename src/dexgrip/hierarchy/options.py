@@ -11,9 +11,19 @@ termination rule. An option ends, whichever comes first:
 - when the task's goal is reached.
 
 Each option also has an *initiation set* (Sutton, Precup & Singh 1999): ``lift`` can start
-only while the ball is down, every other skill only while it is held. Chosen outside its
-initiation set an option declines: the gripper pauses for one control period (one low-level
-step) and the high-level agent pays for a wasted action.
+only while the ball is down, the z twists (``rotate_right``, ``rotate_left``) only while it is
+held with the target on top (``"top"``: they correct the heading), the tilts and ``lower``
+whenever it is held. Chosen outside its initiation set an option declines: the gripper pauses
+for one control period (one low-level step) and the high-level agent pays for a wasted action.
+
+Why the twists wait for the target to be on top: started in a quadrant state a twist turns
+the target into the next quadrant within a cycle or two, which the 33-state high level cannot
+tell from progress; a learned high level then settled on twists in quadrant states and, where
+a twist and a tilt lead into each other's states, looped between them until the episode's
+limit (measured: 91.5% and 94.5% success on two seeds of twelve). With ``"top"`` every one of
+24 seeds succeeded in all of its 200 evaluations, and each quadrant state has 5 options to
+try instead of 7 (``docs/results.md``). ``twist_initiation="held"`` (``[option]
+twist_initiation``) lets the twists start in any held state again.
 
 High-level learning never changes an option: options only call ``act(obs, greedy=True)``, which
 never learns, and an :class:`OptionSet` loaded from a folder checks each agent file against
@@ -42,7 +52,9 @@ from dexgrip.envs.levels import N_LEVELS
 from dexgrip.envs.scripted import HandCodedSkill
 
 MANIFEST = "manifest.json"
-INITIATION_SETS = ("down", "held", "any")
+INITIATION_SETS = ("down", "held", "top", "any")
+#: The z twists, whose default initiation set is ``"top"`` (target on top, ball held).
+TWIST_SKILLS = ("rotate_right", "rotate_left")
 OBSERVATIONS = ("measured", "both")
 #: Option settings recorded in the manifest.
 _TERMINATION_KEYS = (
@@ -87,8 +99,9 @@ class Option:
         quantum: the option may only end on a state change after a multiple of this many steps;
             if the ball drops mid-cycle the gait still finishes its cycle (in the air), so the
             fingers are back at their cycle's levels for the next option.
-        initiation: where the option can start: ``"down"`` (ball on the seat), ``"held"`` or
-            ``"any"``; default ``"down"`` for ``lift``, ``"held"`` for the others.
+        initiation: where the option can start: ``"down"`` (ball on the seat), ``"held"``,
+            ``"top"`` (held with the target on top) or ``"any"``; default ``"down"`` for
+            ``lift``, ``"top"`` for the z twists, ``"held"`` for the others.
         stop_at_home: a state change ends the option only when the commanded levels are back
             at the grasp levels (the learned counterpart of ``quantum``: the next option then
             starts where skills were trained to start).
@@ -112,7 +125,7 @@ class Option:
         if self.skill not in SKILLS:
             raise ValueError(f"unknown skill {self.skill!r}; choose one of {SKILLS}")
         if not self.initiation:
-            object.__setattr__(self, "initiation", "down" if self.skill == "lift" else "held")
+            object.__setattr__(self, "initiation", default_initiation(self.skill))
         if self.observation not in OBSERVATIONS:
             raise ValueError(
                 f"option {self.skill}: observation={self.observation!r} is not one of "
@@ -156,9 +169,14 @@ class Option:
         """What the frozen policy is fed: measured levels, or measured + commanded."""
         return obs if self.observation == "measured" else np.concatenate([obs, levels])
 
-    def can_start(self, held: bool) -> bool:
-        """Whether the option may start with the ball held (True) or down (False)."""
-        return self.initiation == "any" or (self.initiation == "held") == held
+    def can_start(self, held: bool, on_top: bool = False) -> bool:
+        """Whether the option may start with the ball held (True) or down (False), the target
+        on top or not."""
+        if self.initiation == "any":
+            return True
+        if self.initiation == "down":
+            return not held
+        return held and (on_top or self.initiation == "held")
 
     def begin(self) -> None:
         """Reset the policy's per-run state (the step counter of a hand-coded gait)."""
@@ -170,6 +188,23 @@ class Option:
         return int(self.policy.act(obs, greedy=True))
 
 
+def default_initiation(skill: str) -> str:
+    """The initiation set an option of ``skill`` gets unless told otherwise."""
+    if skill == "lift":
+        return "down"
+    return "top" if skill in TWIST_SKILLS else "held"
+
+
+def option_overrides(skill: str, overrides: dict[str, Any]) -> dict[str, Any]:
+    """``overrides`` as one skill's :class:`Option` fields: ``twist_initiation`` becomes the
+    ``initiation`` of the z twists and is dropped for the other skills."""
+    kwargs = dict(overrides)
+    twist = kwargs.pop("twist_initiation", None)
+    if twist is not None and skill in TWIST_SKILLS:
+        kwargs["initiation"] = twist
+    return kwargs
+
+
 def hand_coded_option(skill: str, **overrides: Any) -> Option:
     """An option around the hand-coded gait of ``skill``.
 
@@ -177,8 +212,10 @@ def hand_coded_option(skill: str, **overrides: Any) -> Option:
     tilt's start cycle) finishes the prefix (``min_steps``); a cyclic gait stops only at the end
     of a cycle (``quantum`` = cycle length; a prefix must be a whole number of cycles long), so
     the fingers are back at the grasp levels between options; ``max_steps`` is the largest
-    multiple of the cycle not above 40 (at least the prefix).
+    multiple of the cycle not above 40 (at least the prefix). ``overrides``: :class:`Option`
+    fields, or ``twist_initiation`` (:func:`option_overrides`).
     """
+    overrides = option_overrides(skill, overrides)
     policy = HandCodedSkill(skill)
     cycle = len(policy.script.cycle)
     prefix = len(policy.script.prefix)
@@ -215,8 +252,9 @@ class OptionSet(Sequence[Option]):
         return cls([hand_coded_option(s, **overrides) for s in SKILLS])
 
     def with_termination(self, **overrides: Any) -> OptionSet:
-        """The same policies with other termination settings (for all options)."""
-        new = OptionSet([replace(o, **overrides) for o in self._options])
+        """The same policies with other termination settings (for all options;
+        ``twist_initiation`` for the z twists, :func:`option_overrides`)."""
+        new = OptionSet([replace(o, **option_overrides(o.skill, overrides)) for o in self._options])
         new.files = dict(self.files)
         return new
 

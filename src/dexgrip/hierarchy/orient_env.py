@@ -34,8 +34,9 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
     Bring the ball's target point (the logo) to the top in a defined heading, using the eight
     low-level skills as frozen high-level actions (options). Each high-level step runs one
     option on the gripper until its termination rule ends it (:mod:`dexgrip.hierarchy.options`).
-    An option chosen outside its initiation set (``lift`` while the ball is held, any other
-    skill while it is down) declines: the gripper holds still for one control period.
+    An option chosen outside its initiation set (``lift`` while the ball is held, a z twist
+    while the target is not on top, any other skill while the ball is down) declines: the
+    gripper holds still for one control period.
     Everything observed comes from the backend's ``GripperState`` (IR height, IMU Euler angles).
 
     ## Action Space
@@ -208,7 +209,7 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
         env = self.skill_envs[int(action)]
         obs, info = env.continue_episode()
         before = self._hl
-        if not option.can_start(before.held):
+        if not option.can_start(before.held, before.on_top):
             _, _, _, _, info = env.step(PAUSE_ACTION)  # declined: hold one control period
             steps, hl, fell = 1, self._observe(info["height"], info["ball_euler"]), False
         else:
@@ -289,7 +290,8 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
     def action_mask(self) -> np.ndarray:
         """0/1 per option: whether it can start now (its initiation set holds the state)."""
         held = self._hl is not None and self._hl.held
-        return np.array([o.can_start(held) for o in self.option_set], dtype=np.int8)
+        on_top = self._hl is not None and self._hl.on_top
+        return np.array([o.can_start(held, on_top) for o in self.option_set], dtype=np.int8)
 
     def _info(self, duration: int, dropped: bool) -> dict[str, Any]:
         hl = self._hl if self._hl is not None else self.observer.observe(0.0, np.zeros(3))

@@ -78,15 +78,16 @@ QUICK: dict[str, Any] = {
 }
 
 
-#: ``[option]`` keys: termination of every option (``dexgrip.hierarchy.Option`` fields).
-#: Unset keys keep the Option / hand-coded defaults. Example values show the types.
+#: ``[option]`` keys: termination of every option (``dexgrip.hierarchy.Option`` fields) and
+#: ``twist_initiation``, the initiation set of the z twists (``"top"``, ``"held"`` or
+#: ``"any"``). Unset keys keep the Option / hand-coded defaults. Example values show the types.
 OPTION_KEYS: dict[str, Any] = {
     "max_steps": 40,
     "min_steps": 1,
     "until_state_change": True,
     "quantum": 1,
     "stop_at_home": False,
-    "initiation": "held",
+    "twist_initiation": "top",
 }
 
 

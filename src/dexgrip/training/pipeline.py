@@ -175,13 +175,14 @@ def check_options(cfg: PipelineConfig) -> None:
     values the options refuse (:class:`ConfigError` naming them), or an options folder that
     does not load (:class:`~dexgrip.hierarchy.OptionSetError` naming the file)."""
     from dexgrip.hierarchy import Option, OptionSet, OptionSetError
+    from dexgrip.hierarchy.options import option_overrides
 
     term = dict(cfg.option)
     given = ", ".join(f"option.{k}={v!r}" for k, v in term.items()) or "[option]"
     try:
         if cfg.skills == "learned":
             for s in SKILLS:
-                Option(s, policy=None, **{"stop_at_home": True, **term})
+                Option(s, policy=None, **{"stop_at_home": True, **option_overrides(s, term)})
         elif cfg.skills == "hand-coded":
             OptionSet.hand_coded(**term)
         else:
@@ -237,6 +238,7 @@ def check_skills_freezable(cfg: PipelineConfig) -> None:
     import tempfile
 
     from dexgrip.hierarchy import Option, OptionSet, OptionSetError
+    from dexgrip.hierarchy.options import option_overrides
     from dexgrip.training.skills import make_agent, make_skill_env
 
     seen: set[str] = set()
@@ -254,7 +256,10 @@ def check_skills_freezable(cfg: PipelineConfig) -> None:
             env.close()
         with tempfile.TemporaryDirectory() as tmp:
             try:
-                opts = [Option(k, agent, **_observation_kw(mode), **cfg.option) for k in SKILLS]
+                opts = [
+                    Option(k, agent, **_observation_kw(mode), **option_overrides(k, cfg.option))
+                    for k in SKILLS
+                ]
                 OptionSet(opts).save(tmp)
                 OptionSet.load(tmp)
             except (OptionSetError, TypeError, ValueError):
@@ -351,11 +356,13 @@ def _observation_kw(mode: str) -> dict[str, Any]:
 def freeze_options(folder: RunFolder, cfg: PipelineConfig) -> Any:
     """Write ``options/`` (once) and load it back.
 
-    Learned options: ``Option(skill, agent, observation=<the skill's mode>, **cfg.option)``;
+    Learned options: ``Option(skill, agent, observation=<the skill's mode>, **cfg.option)``
+    (``twist_initiation`` for the z twists only: ``option_overrides``);
     hand-coded ones: :func:`~dexgrip.hierarchy.hand_coded_option` with ``cfg.option``.
     """
     from dexgrip.agents import load_agent
     from dexgrip.hierarchy import Option, OptionSet
+    from dexgrip.hierarchy.options import option_overrides
 
     manifest = folder.options_dir / "manifest.json"
     if not manifest.is_file():
@@ -368,7 +375,7 @@ def freeze_options(folder: RunFolder, cfg: PipelineConfig) -> Any:
                         s,
                         load_agent(folder.skills_dir / f"{s}.npz"),
                         **_observation_kw(_mode(cfg, s)),
-                        **learned_term,
+                        **option_overrides(s, learned_term),
                     )
                     for s in SKILLS
                 ]
