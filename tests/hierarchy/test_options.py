@@ -26,7 +26,7 @@ def test_hand_coded_set_is_in_paper_order_with_cycle_aligned_stops() -> None:
     lift, x_pos, right = options[0], options[1], options[5]
     assert lift.min_steps == len(SCRIPTS["lift"].prefix) and lift.quantum == 1
     assert x_pos.quantum == 4 and x_pos.max_steps == 40
-    assert right.quantum == 8 and right.max_steps == 40
+    assert right.quantum == 6 and right.max_steps == 36  # largest whole number of cycles <= 40
     assert not x_pos.may_stop(3) and x_pos.may_stop(4)
 
 

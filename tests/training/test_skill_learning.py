@@ -123,7 +123,7 @@ def test_grasp_bonus_pays_once_per_gait_cycle() -> None:
         if term:
             break
     env.close()
-    assert paid == [8, 16]  # the 8-action z cycle returns to the grasp levels
+    assert paid == [6, 12, 18]  # the 6-action z cycle returns to the grasp levels
     with pytest.raises(ValueError, match="grasp_bonus"):
         SkillTrainingConfig(grasp_bonus=-1.0)
 

@@ -13,17 +13,17 @@ paper's "hand-coded initial policies" of its future work. Degrees per action are
 | `rotate_y_pos` | twist, shift | - | (4,6) (3,2) (6,5) (5,1) |
 | `rotate_x_neg` | shift, twist | - | (6,4) (1,3) (5,6) (2,5) |
 | `rotate_y_neg` | twist, shift | - | (4,6) (3,1) (6,5) (5,2) |
-| `rotate_right` | twist, twist | - | (6,7) (1,7) (7,2) (1,6) (5,1) (2,7) (2,7) (7,5) |
-| `rotate_left` | twist, twist | - | (6,7) (2,7) (7,1) (2,6) (5,2) (1,7) (1,7) (7,5) |
+| `rotate_right` | twist, twist | - | (6,2) (1,6) (7,1) (7,1) (5,5) (2,2) |
+| `rotate_left` | twist, twist | - | (6,1) (2,6) (7,2) (7,2) (5,5) (1,1) |
 | `lower` | twist, twist | bend, backward, bend, backward x2, stretch x4 | pause |
 
 The x/y cycles stretch the rolling pair (its tips slide out from under the ball) while the
 holding pair swings back, shift the free pair sideways while the holding pair swings forward
 again, bend it back under the ball while the holding pair stretches, then shift it back, so it
 carries the ball, while the holding pair bends again: each cycle rolls the ball about the
-rolling pair's axis. The z cycles stretch one pair and turn it back two levels (the other pair
-holds and twists one level), grip with it and twist two levels while the other pair stretches
-and turns back, then grip again with both.
+rolling pair's axis. The z cycles stretch pair 1 while pair 2 twists one level, turn pair 1
+back while pair 2 stretches, turn pair 2 back two levels, grip with both and twist both one
+level: the last action turns the ball.
 
 Both were chosen by their results inside the high-level task (hand-coded high-level
 policy, 200 random starts: no drop), not only by degrees per action in isolation: faster
@@ -100,7 +100,7 @@ def twist_scripts(twist_left: tuple[Pair, ...]) -> dict[str, Script]:
 SCRIPTS: dict[str, Script] = {
     "lift": Script(((5, 5),) * 4 + ((3, 3),) * 3 + ((6, 6),), ((7, 7),)),
     **tilt_scripts(((6, 4), (1, 3), (5, 6), (2, 5))),
-    **twist_scripts(((6, 7), (2, 7), (7, 1), (2, 6), (5, 2), (1, 7), (1, 7), (7, 5))),
+    **twist_scripts(((6, 1), (2, 6), (7, 2), (7, 2), (5, 5), (1, 1))),
     "lower": Script(((5, 5), (4, 4), (5, 5), (4, 4), (4, 4)) + ((6, 6),) * 4, ((7, 7),)),
 }
 
