@@ -311,7 +311,9 @@ class OrientTrainingConfig:
         eval_episodes: greedy evaluation episodes on new random orientations.
         known_after: SMDPDynaQ only: tries before an option's model is trusted.
         bonus: SMDPDynaQ only: exploration bonus ``bonus / sqrt(tries)`` added to known
-            options' rewards when choosing what to try (0 = none).
+            options' rewards when choosing what to try (0 = none). 10 (in low-level steps):
+            an option a few tries made look worse by up to that much is tried again, so an
+            unlucky first try (a twist that wobbled the target off the top) is not final.
         margin: hysteresis (deg) of the on-top and heading-ok states (``OrientEnv``).
         quadrant_margin: hysteresis (deg) of the quadrants (``OrientEnv``).
         check_every: training episodes between checks of the greedy policy on fixed starts
@@ -330,7 +332,7 @@ class OrientTrainingConfig:
     reward: str = "per_step"
     eval_episodes: int = 200
     known_after: int = 3
-    bonus: float = 0.0
+    bonus: float = 10.0
     margin: float = 5.0
     quadrant_margin: float = 0.0
     check_every: int = 2
