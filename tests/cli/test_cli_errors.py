@@ -157,3 +157,20 @@ def test_corrupt_agent_and_options(tmp_path: Path, cli_error: Callable[[list[str
     (run / "options" / "manifest.json").write_text("{}")
     line = cli_error(["evaluate", "--options", str(run / "options"), "--agent", "x.npz"])
     assert "x.npz" in line or "manifest" in line
+
+
+def test_hw_run_checks_the_policy_before_opening_the_bus(
+    tmp_path: Path, cli_error: Callable[[list[str]], str]
+) -> None:
+    from dexgrip.agents import QLearning
+    from dexgrip.hierarchy import OptionSet
+    from dexgrip.hierarchy.options import SKILL_ACTION_SPACE, SKILL_OBSERVATION_SPACE
+
+    opts = OptionSet.hand_coded().save(tmp_path / "opts")
+    skill_agent = tmp_path / "lift.npz"
+    QLearning(
+        SKILL_OBSERVATION_SPACE, SKILL_ACTION_SPACE, alpha=0.1, gamma=0.9, epsilon=0.1, seed=0
+    ).save(skill_agent)
+    bus = ["--interface", "socketcan", "--channel", "no-such-can0"]  # would fail to open
+    line = cli_error(["hw", "run", *bus, "--options", str(opts), "--agent", str(skill_agent)])
+    assert "agent was made for observation_space" in line and "Discrete" in line

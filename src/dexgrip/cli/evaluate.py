@@ -62,6 +62,27 @@ def resolve_policy(
     return options, agent, orient
 
 
+def load_policy(
+    run: Path | None, options: Path | None, agent: Path | None
+) -> tuple[Any, Any, Any, Path, Path]:
+    """``(option set, agent, orient config, options folder, agent file)``, all checked, before
+    any env or gripper is opened (a bad file fails here)."""
+    from gymnasium import spaces
+
+    from dexgrip.agents import load_agent
+    from dexgrip.constants import SKILLS
+    from dexgrip.hierarchy import N_STATES, OptionSet
+
+    options, agent_path, orient = resolve_policy(run, options, agent)
+    option_set = OptionSet.load(options)
+    policy = load_agent(
+        agent_path,
+        observation_space=spaces.Discrete(N_STATES),
+        action_space=spaces.Discrete(len(SKILLS)),
+    )
+    return option_set, policy, orient, options, agent_path
+
+
 def open_policy(
     run: Path | None,
     options: Path | None,
@@ -71,24 +92,21 @@ def open_policy(
 ) -> tuple[Any, Any, Path, Path]:
     """``(env, agent, options folder, agent file)``: the high-level env as the run made it
     (``make_orient_env`` with the run's start, reward and margin) and its trained agent."""
+    option_set, policy, orient, options, agent_path = load_policy(run, options, agent)
+    return make_policy_env(option_set, orient, start, **env_kwargs), policy, options, agent_path
+
+
+def make_policy_env(
+    option_set: Any, orient: Any, start: str | None = None, **env_kwargs: Any
+) -> Any:
+    """The run's high-level env over ``option_set`` (``start`` overrides the run's)."""
     from dataclasses import replace
 
-    from dexgrip.agents import load_agent
-    from dexgrip.hierarchy import OptionSet
     from dexgrip.training.hierarchical import make_orient_env
 
-    options, agent_path, orient = resolve_policy(run, options, agent)
     if start is not None:
         orient = replace(orient, start=start)
-    env = make_orient_env(OptionSet.load(options), orient, **env_kwargs)
-    try:
-        policy = load_agent(
-            agent_path, observation_space=env.observation_space, action_space=env.action_space
-        )
-    except BaseException:
-        env.close()
-        raise
-    return env, policy, options, agent_path
+    return make_orient_env(option_set, orient, **env_kwargs)
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:

@@ -188,10 +188,15 @@ def cmd_run(args: argparse.Namespace) -> int:
     """Run a policy on the gripper (greedy, no learning)."""
     import gymnasium as gym
 
-    if args.skill is not None:  # a bad agent file fails before the bus is opened
+    # a bad agent or options file fails before the bus is opened
+    if args.skill is not None:
         from dexgrip.cli._common import load_skill_policy
 
         policy, mode = load_skill_policy(args.agent, args.skill)
+    else:
+        from dexgrip.cli.evaluate import load_policy, make_policy_env
+
+        option_set, agent, orient, _, _ = load_policy(args.run, args.options, args.agent)
     with open_backend(args) as be:
         if args.skill is not None:
             from dexgrip.training.skills import skill_observation
@@ -218,12 +223,9 @@ def cmd_run(args: argparse.Namespace) -> int:
             finally:
                 env.close()
             return 0
-        from dexgrip.cli.evaluate import open_policy
         from dexgrip.training.hierarchical import run_orient_episode
 
-        env, agent, _, _ = open_policy(
-            args.run, args.options, args.agent, backend=be, max_episode_steps=args.max_options
-        )
+        env = make_policy_env(option_set, orient, backend=be, max_episode_steps=args.max_options)
         try:
             for ep in range(args.episodes):
                 _, n, info = run_orient_episode(env, agent, learn=False, seed=args.seed + ep)
