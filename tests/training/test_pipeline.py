@@ -248,3 +248,16 @@ def test_skills_must_be_freezable_before_training() -> None:
     assert not warnings or cfg.skill["observation"] == "measured"
     with pytest.raises(ConfigError, match=r"skill\.observation = 'commanded'"):
         freezable_config(resolve({"skill": {"observation": "commanded"}}))
+
+
+def test_twist_initiation_reaches_the_frozen_options(tmp_path: Path) -> None:
+    from dexgrip.hierarchy import OptionSet
+
+    layer = {"run": {"skills": "hand-coded"}, "orient": {"episodes": 1, "eval_episodes": 1}}
+    run_pipeline(tmp_path / "top", resolve(layer), quiet=True, plots=False)
+    anywhere = {**layer, "option": {"twist_initiation": "held"}}
+    run_pipeline(tmp_path / "held", resolve(anywhere), quiet=True, plots=False)
+    top = OptionSet.load(tmp_path / "top" / "options")
+    held = OptionSet.load(tmp_path / "held" / "options")
+    assert [o.initiation for o in top] == ["down"] + ["held"] * 4 + ["top"] * 2 + ["held"]
+    assert [o.initiation for o in held] == ["down"] + ["held"] * 7
