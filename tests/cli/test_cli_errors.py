@@ -88,8 +88,9 @@ def test_bad_arguments(argv: list[str], needle: str, cli_error: Callable[[list[s
         (["run", "--skills", "hand-coded", "--set", "option.max_steps=0"], "option.max_steps"),
         (
             ["run", "--set", "option.twist_initiation=sideways"],
-            "option.twist_initiation='sideways': option rotate_right: initiation='sideways'",
+            "option.twist_initiation='sideways': twist_initiation='sideways' is not one of",
         ),
+        (["run", "--set", "option.initiation=held"], "replaced by 'option.twist_initiation'"),
         (["run", "--skills", "OPTS"], "manifest format version 9"),
         (["train-orient", "--options", "OPTS"], "manifest format version 9"),
     ],
@@ -174,3 +175,6 @@ def test_hw_run_checks_the_policy_before_opening_the_bus(
     bus = ["--interface", "socketcan", "--channel", "no-such-can0"]  # would fail to open
     line = cli_error(["hw", "run", *bus, "--options", str(opts), "--agent", str(skill_agent)])
     assert "agent was made for observation_space" in line and "Discrete" in line
+    (opts / "manifest.json").write_text("{not json")
+    line = cli_error(["hw", "run", *bus, "--options", str(opts), "--agent", str(skill_agent)])
+    assert "corrupt manifest" in line

@@ -209,3 +209,25 @@ def test_initiation_sets_by_skill_and_twist_override(tmp_path: Path) -> None:
     assert [o.initiation for o in loaded] == ["down"] + ["held"] * 7
     with pytest.raises(ValueError, match="initiation='sideways'"):
         OptionSet.hand_coded(twist_initiation="sideways")
+
+
+def test_hand_coded_options_made_with_another_gait_are_refused(tmp_path: Path) -> None:
+    folder = OptionSet.hand_coded().save(tmp_path / "opts")
+    path = folder / "manifest.json"
+    manifest = json.loads(path.read_text())
+    twist = manifest["options"][5]
+    assert twist["gait"]["cycle"] == [list(p) for p in SCRIPTS["rotate_right"].cycle]
+    twist["gait"]["cycle"] = [[6, 7], [1, 7], [7, 2], [1, 6], [5, 1], [2, 7], [2, 7], [7, 5]]
+    path.write_text(json.dumps(manifest))
+    with pytest.raises(OptionSetError, match="'rotate_right' was saved with the gait cycle"):
+        OptionSet.load(folder)
+    del twist["gait"]  # a manifest from before gaits were recorded
+    twist["quantum"], twist["max_steps"] = 8, 40  # the old 8-action twist's stops
+    path.write_text(json.dumps(manifest))
+    with pytest.raises(OptionSetError, match="stops every 8 steps, not at the end of today's 6"):
+        OptionSet.load(folder)
+    twist["quantum"], twist["max_steps"] = 6, 36
+    path.write_text(json.dumps(manifest))
+    assert OptionSet.load(folder)[5].quantum == 6
+    with pytest.raises(ValueError, match="twist_initiation='down' is not one of"):
+        OptionSet.hand_coded(twist_initiation="down")

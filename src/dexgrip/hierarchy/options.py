@@ -55,6 +55,8 @@ MANIFEST = "manifest.json"
 INITIATION_SETS = ("down", "held", "top", "any")
 #: The z twists, whose default initiation set is ``"top"`` (target on top, ball held).
 TWIST_SKILLS = ("rotate_right", "rotate_left")
+#: The initiation sets ``twist_initiation`` may give the twists.
+TWIST_INITIATION_SETS = ("top", "held", "any")
 OBSERVATIONS = ("measured", "both")
 #: Option settings recorded in the manifest.
 _TERMINATION_KEYS = (
@@ -200,6 +202,8 @@ def option_overrides(skill: str, overrides: dict[str, Any]) -> dict[str, Any]:
     ``initiation`` of the z twists and is dropped for the other skills."""
     kwargs = dict(overrides)
     twist = kwargs.pop("twist_initiation", None)
+    if twist is not None and twist not in TWIST_INITIATION_SETS:
+        raise ValueError(f"twist_initiation={twist!r} is not one of {TWIST_INITIATION_SETS}")
     if twist is not None and skill in TWIST_SKILLS:
         kwargs["initiation"] = twist
     return kwargs
@@ -289,6 +293,8 @@ class OptionSet(Sequence[Option]):
                 "stop_at_home": option.stop_at_home,
                 "observation": option.observation,
             }
+            if option.source == "hand_coded":
+                entry["gait"] = _gait_record(option.policy)
             if option.source == "agent":
                 target = folder / f"{option.skill}.npz"
                 existing = self.files.get(option.skill)
@@ -340,7 +346,9 @@ class OptionSet(Sequence[Option]):
                     f"{path}: option {skill!r} has source {source!r}; use 'agent' or 'hand_coded'"
                 )
             if source == "hand_coded":
-                options.append(_option_from_manifest(path, skill, None, term))
+                option = _option_from_manifest(path, skill, None, term)
+                _check_gait(path, option, entry.get("gait"))
+                options.append(option)
                 continue
             file = folder / str(entry.get("file", f"{skill}.npz"))
             if not file.is_file():
@@ -381,6 +389,34 @@ def _option_from_manifest(path: Path, skill: str, agent: Any, term: dict[str, An
         return Option(skill, agent, source="agent", **term)
     except (TypeError, ValueError) as exc:
         raise OptionSetError(f"{path}: option {skill!r} has bad settings {term}: {exc}") from exc
+
+
+def _gait_record(policy: Any) -> dict[str, list[list[int]]]:
+    """A hand-coded gait as JSON: its prefix and cycle of finger-pair actions."""
+    script = policy.script
+    return {"prefix": [list(p) for p in script.prefix], "cycle": [list(p) for p in script.cycle]}
+
+
+def _check_gait(path: Path, option: Option, recorded: Any) -> None:
+    """Refuse a hand-coded option saved with another gait than today's ``SCRIPTS`` (a folder
+    from another dexgrip version): its stops were chosen for that gait's cycle."""
+    today = _gait_record(option.policy)
+    cycle = len(today["cycle"])
+    fix = "freeze the options again (dexgrip run --skills hand-coded, or OptionSet.hand_coded())"
+    if recorded is None:  # saved before gaits were recorded: its stops must fit today's cycle
+        if option.quantum % cycle:
+            raise OptionSetError(
+                f"{path}: hand-coded option {option.skill!r} stops every {option.quantum} "
+                f"steps, not at the end of today's {cycle}-action gait cycle (the folder was made "
+                f"with another gait); {fix}"
+            )
+        return
+    if recorded != today:
+        raise OptionSetError(
+            f"{path}: hand-coded option {option.skill!r} was saved with the gait cycle "
+            f"{recorded.get('cycle') if isinstance(recorded, dict) else recorded}, today's is "
+            f"{today['cycle']}; {fix}"
+        )
 
 
 def as_option_set(options: OptionSet | str | os.PathLike[str] | None) -> OptionSet:

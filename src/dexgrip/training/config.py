@@ -297,6 +297,11 @@ def resolve(layer: Mapping[str, Any], *, source: str = "config") -> PipelineConf
             )
     option = dict(layer.get("option", {}))
     for k, v in option.items():
+        if k == "initiation":
+            raise ConfigError(
+                f"{source}: 'option.initiation' was replaced by 'option.twist_initiation' (the "
+                "initiation set of the z twists: top, held or any; lift and the tilts keep theirs)"
+            )
         if k not in OPTION_KEYS:
             raise ConfigError(
                 f"{source}: unknown key 'option.{k}'; known: {', '.join(OPTION_KEYS)}"
