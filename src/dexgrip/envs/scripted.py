@@ -26,7 +26,8 @@ back while pair 2 stretches, turn pair 2 back two levels, grip with both and twi
 level: the last action turns the ball.
 
 Both were chosen by their results inside the high-level task (hand-coded high-level
-policy, 200 random starts: no drop), not only by degrees per action in isolation: faster
+policy, 200 random starts, the twists then 600: no drop), not only by degrees per action in
+isolation: faster
 candidates that release one pair while the other carries dropped the ball in 10-50% of tasks.
 """
 
