@@ -206,16 +206,12 @@ def load_skill_policy(agent: Path | None, skill: str) -> tuple[Any, str]:
     import json
 
     from dexgrip.agents import load_agent
-    from dexgrip.hierarchy.options import (
-        SKILL_ACTION_SPACE,
-        SKILL_BOTH_OBSERVATION_SPACE,
-        SKILL_OBSERVATION_SPACE,
-    )
+    from dexgrip.hierarchy.options import SKILL_ACTION_SPACE, skill_observation_mode
 
     require_file(agent, "agent file", "give a skill agent (.npz)")
     policy = load_agent(agent)
-    spaces = (SKILL_OBSERVATION_SPACE, SKILL_BOTH_OBSERVATION_SPACE)
-    if policy.observation_space not in spaces or policy.action_space != SKILL_ACTION_SPACE:
+    observes = skill_observation_mode(policy.observation_space)
+    if observes is None or policy.action_space != SKILL_ACTION_SPACE:
         raise CliError(
             f"{agent} is not a skill agent (it acts on {policy.observation_space} with "
             f"{policy.action_space}); give a skill's .npz (train-skill, or a run's skills/)"
@@ -235,10 +231,9 @@ def load_skill_policy(agent: Path | None, skill: str) -> tuple[Any, str]:
             f"{agent} was trained for skill {trained_for!r} ({meta.name}), not {skill!r}; "
             f"pass --skill {trained_for} or that skill's agent"
         )
-    both = policy.observation_space == SKILL_BOTH_OBSERVATION_SPACE
-    if mode and mode != ("both" if both else "measured"):
+    if mode and mode != observes:
         raise CliError(
             f"{meta} says observation {mode!r}, but {agent.name} observes "
             f"{policy.observation_space}; the record does not belong to this agent"
         )
-    return policy, mode or ("both" if both else "measured")
+    return policy, observes

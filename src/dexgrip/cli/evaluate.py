@@ -67,18 +67,16 @@ def load_policy(
 ) -> tuple[Any, Any, Any, Path, Path]:
     """``(option set, agent, orient config, options folder, agent file)``, all checked, before
     any env or gripper is opened (a bad file fails here)."""
-    from gymnasium import spaces
-
     from dexgrip.agents import load_agent
-    from dexgrip.constants import SKILLS
-    from dexgrip.hierarchy import N_STATES, OptionSet
+    from dexgrip.hierarchy import OptionSet
+    from dexgrip.hierarchy.orient_env import ORIENT_ACTION_SPACE, ORIENT_OBSERVATION_SPACE
 
     options, agent_path, orient = resolve_policy(run, options, agent)
     option_set = OptionSet.load(options)
     policy = load_agent(
         agent_path,
-        observation_space=spaces.Discrete(N_STATES),
-        action_space=spaces.Discrete(len(SKILLS)),
+        observation_space=ORIENT_OBSERVATION_SPACE,
+        action_space=ORIENT_ACTION_SPACE,
     )
     return option_set, policy, orient, options, agent_path
 

@@ -76,6 +76,16 @@ SKILL_OBSERVATION_SPACE = spaces.MultiDiscrete([N_LEVELS] * N_ACTORS)
 #: ... or, for ``observation="both"``, measured then commanded levels.
 SKILL_BOTH_OBSERVATION_SPACE = spaces.MultiDiscrete([N_LEVELS] * (2 * N_ACTORS))
 SKILL_ACTION_SPACE = spaces.Discrete(N_ACTIONS)
+#: Observation mode -> the space a skill agent of that mode observes.
+SKILL_OBSERVATION_SPACES = {
+    "measured": SKILL_OBSERVATION_SPACE,
+    "both": SKILL_BOTH_OBSERVATION_SPACE,
+}
+
+
+def skill_observation_mode(space: Any) -> str | None:
+    """The observation mode of a skill agent observing ``space`` (None: not a skill's)."""
+    return next((m for m, s in SKILL_OBSERVATION_SPACES.items() if s == space), None)
 
 
 class OptionSetError(ValueError):
@@ -134,16 +144,13 @@ class Option:
                 f"{OBSERVATIONS}"
             )
         space = self.policy.observation_space if isinstance(self.policy, BaseAgent) else None
-        wanted = (
-            SKILL_BOTH_OBSERVATION_SPACE if self.observation == "both" else SKILL_OBSERVATION_SPACE
-        )
-        if space is not None and space != wanted:
-            other = "measured" if self.observation == "both" else "both"
-            fits_other = space in (SKILL_OBSERVATION_SPACE, SKILL_BOTH_OBSERVATION_SPACE)
-            hint = f"pass observation={other!r}" if fits_other else "use a skill agent"
+        if space is not None and space != SKILL_OBSERVATION_SPACES[self.observation]:
+            fits = skill_observation_mode(space)
+            hint = f"pass observation={fits!r}" if fits else "use a skill agent"
             raise ValueError(
                 f"option {self.skill}: its agent observes {space}, but observation="
-                f"{self.observation!r} feeds it {wanted}; {hint}"
+                f"{self.observation!r} feeds it {SKILL_OBSERVATION_SPACES[self.observation]}; "
+                f"{hint}"
             )
         if self.initiation not in INITIATION_SETS:
             raise ValueError(
@@ -363,10 +370,8 @@ class OptionSet(Sequence[Option]):
                     f"{file}: does not match the manifest (SHA-256 differs); the skill file was "
                     "changed or replaced"
                 )
-            obs_space = (
-                SKILL_BOTH_OBSERVATION_SPACE
-                if term.get("observation") == "both"
-                else SKILL_OBSERVATION_SPACE
+            obs_space = SKILL_OBSERVATION_SPACES.get(
+                str(term.get("observation")), SKILL_OBSERVATION_SPACE
             )
             try:
                 agent = load_agent(

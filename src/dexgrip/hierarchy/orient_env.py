@@ -25,6 +25,9 @@ from dexgrip.rotations import random_quat
 STARTS = ("rest", "grasp", "mixed")
 PAUSE_ACTION = pair_to_action(7, 7)
 REWARDS = ("per_option", "per_step")
+#: The spaces of every ``OrientEnv`` (a high-level agent must have been made for them).
+ORIENT_OBSERVATION_SPACE = spaces.Discrete(N_STATES)
+ORIENT_ACTION_SPACE = spaces.Discrete(len(SKILLS))
 
 
 class OrientEnv(gym.Env[np.int64, np.int64]):
@@ -169,8 +172,9 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
         self.start = start
         self.reward_mode = reward
         self.render_mode = render_mode
-        self.action_space = spaces.Discrete(len(SKILLS))
-        self.observation_space = spaces.Discrete(N_STATES)
+        # own instances (a space holds its own sampling RNG), equal to the module's
+        self.action_space = spaces.Discrete(ORIENT_ACTION_SPACE.n)
+        self.observation_space = spaces.Discrete(ORIENT_OBSERVATION_SPACE.n)
         self._hl: HighLevelState | None = None
         self._last_euler: np.ndarray | None = None
         self._last_height = 0.0
