@@ -33,6 +33,8 @@ from dexgrip.training.skills import (
         ("gamma", 1.01, "gamma"),
         ("lam", float("nan"), "lam"),
         ("chain_prob", 2.0, "chain_prob"),
+        ("task_prob", -0.5, "task_prob"),
+        ("task_options", -1, "task_options"),
         ("trace", "sticky", "trace"),
         ("episodes", -1, "episodes"),
         ("max_steps", 0, "max_steps"),
@@ -89,6 +91,24 @@ def test_varied_starts_are_seeded_and_chain_from_other_skills() -> None:
     obs1, _ = env2.reset(seed=4)
     env2.close()
     np.testing.assert_array_equal(obs0, obs1)
+
+
+def test_task_starts_hand_over_a_held_ball_in_new_orientations() -> None:
+    env = make_skill_env("rotate_x_neg", task_prob=1.0, task_options=2, observation="both")
+    seen = []
+    obs, info = env.reset(seed=5)
+    for _ in range(6):
+        assert info["start"] == "task"
+        assert env.unwrapped._held and 0.083 <= info["height"] <= env.unwrapped.max_height
+        np.testing.assert_array_equal(obs[12:], info["levels"])  # the levels the options left
+        seen.append(np.round(info["ball_euler"], 3))
+        obs, info = env.reset()
+    env.close()
+    assert len({tuple(e) for e in seen}) == len(seen)  # every start a new orientation
+    again = make_skill_env("rotate_x_neg", task_prob=1.0, task_options=2, observation="both")
+    _, info1 = again.reset(seed=5)
+    again.close()
+    np.testing.assert_allclose(info1["ball_euler"], seen[0], atol=1e-3)
 
 
 def test_progress_clip_bounds_the_rotation_term() -> None:

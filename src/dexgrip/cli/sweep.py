@@ -224,6 +224,7 @@ def run_trial(trial: dict[str, Any], spec: dict[str, Any], folder: str) -> dict[
             int(spec.get("eval_episodes", 10)),
             seed=scfg.seed + EVAL_SEED_OFFSET,
             max_steps=scfg.max_steps,
+            task_prob=scfg.task_prob,
             observation=getattr(scfg, "observation", "measured"),
         )
         tail = e.reward_per_step[-25:]

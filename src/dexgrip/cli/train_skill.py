@@ -116,6 +116,7 @@ def cmd_train_skill(args: argparse.Namespace) -> int:
         args.eval_episodes,
         seed=scfg.seed + EVAL_SEED_OFFSET,
         max_steps=scfg.max_steps,
+        task_prob=scfg.task_prob,
         observation=getattr(scfg, "observation", "measured"),
     )
     record = {

@@ -127,6 +127,12 @@ class SkillTrainingConfig:
         warmup_steps: a fresh start first plays ``0..warmup_steps`` random actions.
         chain_prob: probability that an episode starts where another skill's gait left the ball.
         chain_steps: that gait runs ``1..chain_steps`` actions.
+        task_prob: probability that an episode starts where the hierarchy would hand the ball
+            to the skill (a *task start*): from the seat with a random orientation, the
+            hand-coded options run under the exploring rule policy for the lift and
+            ``0..task_options`` further options (:class:`VariedStarts`). Drawn before
+            ``chain_prob``, which applies to the other episodes.
+        task_options: most options after the lift in a task start.
         continue_prob: probability that an episode continues where the last one was truncated
             with the ball held (no reset; at most ``max_continues`` times in a row). Free
             varied starts: the skill's own end states, as when an option is chosen twice.
@@ -167,6 +173,8 @@ class SkillTrainingConfig:
     warmup_steps: int = 0
     chain_prob: float = 0.5
     chain_steps: int = 30
+    task_prob: float = 0.0
+    task_options: int = 3
     continue_prob: float = 0.0
     max_continues: int = 3
     drop_penalty: float = -10.0
@@ -187,7 +195,7 @@ class SkillTrainingConfig:
             )
         _check_schedule(self.alpha, "alpha")
         _check_schedule(self.epsilon, "epsilon")
-        for name in ("gamma", "lam", "chain_prob", "continue_prob"):
+        for name in ("gamma", "lam", "chain_prob", "task_prob", "continue_prob"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and 0.0 <= v <= 1.0):
                 raise ValueError(f"{name} must lie in [0, 1], got {v!r}")
@@ -200,6 +208,7 @@ class SkillTrainingConfig:
             ("max_steps", 1, 100),
             ("warmup_steps", 0, None),
             ("chain_steps", 1, None),
+            ("task_options", 0, None),
             ("max_continues", 0, None),
             ("demo_episodes", 0, None),
             ("demo_sweeps", 0, None),
@@ -282,11 +291,15 @@ def default_config(skill: str, **overrides: Any) -> SkillTrainingConfig:
     elif kind == "lower":
         base = replace(base, max_steps=25)
     else:
-        base = replace(base, grasp_bonus=3.0)
+        base = replace(base, grasp_bonus=3.0, task_prob=0.5)
     return replace(base, **overrides)
 
 
 # --- envs -------------------------------------------------------------------------------------
+#: Share of random options in a task start (the rest follow the rule policy).
+TASK_EXPLORE = 0.3
+
+
 def skill_observation(obs: np.ndarray, info: Mapping[str, Any], observation: str) -> np.ndarray:
     """The agent's view of a ``SkillEnv`` step: ``obs``, ``info["levels"]`` or both (24)."""
     if observation == "measured":
@@ -306,9 +319,16 @@ class VariedStarts(gym.Wrapper):
     ``SkillEnv.continue_episode``. Predecessors: the other rotations and ``lift`` for the
     rotations and ``lower``; ``lower`` (played until the ball is down) for ``lift``. A
     predecessor that drops the ball is redrawn (5 tries, then a fresh start).
+    With probability ``task_prob`` an episode starts where the hierarchy would hand the ball
+    to this skill: an :class:`~dexgrip.hierarchy.OrientEnv` on the same backend, started from
+    the seat with a random orientation, runs the hand-coded options under the rule policy
+    with :data:`TASK_EXPLORE` random choices (as in :mod:`dexgrip.hierarchy.qualify`) for the
+    lift and ``0..task_options`` further options; the skill then continues from there if the
+    ball is held (5 tries, then a chained or fresh start), with the commanded levels and the
+    ball pose the options left.
     With probability ``continue_prob`` an episode after a truncated one (ball held) goes on
-    from where it stopped. ``info["start"]`` names the start: ``"fresh"``, ``"continue"`` or
-    the predecessor skill.
+    from where it stopped. ``info["start"]`` names the start: ``"fresh"``, ``"continue"``,
+    ``"task"`` or the predecessor skill.
     """
 
     def __init__(
@@ -318,6 +338,8 @@ class VariedStarts(gym.Wrapper):
         warmup_steps: int = 0,
         chain_prob: float = 0.0,
         chain_steps: int = 30,
+        task_prob: float = 0.0,
+        task_options: int = 3,
         continue_prob: float = 0.0,
         max_continues: int = 3,
         drop_penalty: float = 0.0,
@@ -326,6 +348,9 @@ class VariedStarts(gym.Wrapper):
         observation: str = "measured",
     ) -> None:
         super().__init__(env)
+        self.task_prob = float(task_prob)
+        self.task_options = int(task_options)
+        self._task_env: Any = None
         self.grasp_bonus = float(grasp_bonus)
         self._grasp_levels: np.ndarray | None = None
         self._since_grasp = 0
@@ -392,6 +417,30 @@ class VariedStarts(gym.Wrapper):
             return None
         return name
 
+    def _task_start(self) -> bool:
+        """Play the hierarchy up to a hand-over (module docstring); whether the ball is held."""
+        from dexgrip.hierarchy import OptionSet, OrientEnv
+        from dexgrip.hierarchy.qualify import ExploringRulePolicy
+
+        if self._task_env is None:
+            kw = {
+                "gamma": self.skill_env.gamma,
+                "max_height": self.skill_env.max_height,
+                "bottom_height": self.skill_env.bottom_height,
+            }
+            self._task_env = OrientEnv(
+                OptionSet.hand_coded(), backend=self.skill_env.backend, skill_kwargs=kw
+            )
+        env = self._task_env
+        seed = int(self._rng.integers(2**31 - 1))
+        obs, info = env.reset(seed=seed)
+        policy = ExploringRulePolicy(TASK_EXPLORE, seed)
+        for _ in range(1 + int(self._rng.integers(self.task_options + 1))):
+            obs, _, terminated, _, info = env.step(policy.act(obs, action_mask=info["action_mask"]))
+            if info["dropped"] or (terminated and not info["success"]):
+                return False
+        return self.skill_env._in_hand(info["height"])
+
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
@@ -414,6 +463,12 @@ class VariedStarts(gym.Wrapper):
                 info["start"] = "continue"
                 return self._obs(obs, info), info
         self._continues = 0
+        if self.task_prob > 0 and self._rng.random() < self.task_prob:
+            for _ in range(5):
+                if self._task_start():
+                    obs, info = self.skill_env.continue_episode()
+                    info["start"] = "task"
+                    return self._obs(obs, info), info
         if self.chain_prob > 0 and self._rng.random() < self.chain_prob:
             for _ in range(5):
                 name = self._chain()
@@ -462,6 +517,8 @@ class VariedStarts(gym.Wrapper):
     def close(self) -> None:
         for env in self._pred_envs.values():
             env.close()
+        if self._task_env is not None:
+            self._task_env.close()  # shares the backend, which it does not own
         super().close()
 
 
@@ -471,6 +528,8 @@ def make_skill_env(
     warmup_steps: int = 0,
     chain_prob: float = 0.0,
     chain_steps: int = 30,
+    task_prob: float = 0.0,
+    task_options: int = 3,
     continue_prob: float = 0.0,
     max_continues: int = 3,
     drop_penalty: float = 0.0,
@@ -487,6 +546,8 @@ def make_skill_env(
         warmup_steps=warmup_steps,
         chain_prob=chain_prob,
         chain_steps=chain_steps,
+        task_prob=task_prob,
+        task_options=task_options,
         continue_prob=continue_prob,
         max_continues=max_continues,
         drop_penalty=drop_penalty,
@@ -616,6 +677,8 @@ def train_skill(
         warmup_steps=cfg.warmup_steps,
         chain_prob=cfg.chain_prob,
         chain_steps=cfg.chain_steps,
+        task_prob=cfg.task_prob,
+        task_options=cfg.task_options,
         continue_prob=cfg.continue_prob,
         max_continues=cfg.max_continues,
         drop_penalty=cfg.drop_penalty,
@@ -778,6 +841,7 @@ def evaluate_skill(
     warmup_steps: int = 3,
     chain_prob: float = 0.5,
     chain_steps: int = 30,
+    task_prob: float = 0.0,
     max_steps: int = 40,
     observation: str = "measured",
     env_kwargs: Mapping[str, Any] | None = None,
@@ -796,6 +860,7 @@ def evaluate_skill(
         warmup_steps=warmup_steps,
         chain_prob=chain_prob,
         chain_steps=chain_steps,
+        task_prob=task_prob,
         max_steps=max_steps,
         observation=observation,
         env_kwargs=env_kwargs,
