@@ -261,3 +261,20 @@ def test_twist_initiation_reaches_the_frozen_options(tmp_path: Path) -> None:
     held = OptionSet.load(tmp_path / "held" / "options")
     assert [o.initiation for o in top] == ["down"] + ["held"] * 4 + ["top"] * 2 + ["held"]
     assert [o.initiation for o in held] == ["down"] + ["held"] * 7
+
+
+def test_skill_screen_compares_with_the_gait_on_the_same_starts() -> None:
+    from dexgrip.training.pipeline import MAX_SKILL_DROP_RATE, screen_skill
+
+    def record(learned: float, gait: float | None = None) -> dict:
+        out: dict = {"metrics": {"drop_rate": learned}}
+        if gait is not None:
+            out["gait_metrics"] = {"drop_rate": gait}
+        return out
+
+    assert screen_skill(record(MAX_SKILL_DROP_RATE)) is None  # at the threshold: tried
+    assert screen_skill(record(0.15)) == {"drop_rate": 0.15, "gait_drop_rate": 0.0}  # older run
+    assert screen_skill(record(0.15, gait=0.2)) is None  # the gait drops more from these starts
+    assert screen_skill(record(0.15, gait=0.15)) is None
+    assert screen_skill(record(0.25, gait=0.15)) == {"drop_rate": 0.25, "gait_drop_rate": 0.15}
+    assert screen_skill({}) is not None  # no evaluation at all: not tried

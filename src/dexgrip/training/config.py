@@ -8,7 +8,7 @@ A config file has three tables; every key is optional (defaults below)::
     workers = 2               # processes that train skills in parallel
     checkpoint_every = 5      # high-level episodes between checkpoints
     skill_eval_episodes = 20  # greedy evaluation episodes per learned skill
-    qualify_episodes = 40     # high-level trials per learned skill against its gait (0 = keep all)
+    qualify_episodes = 120    # high-level trials per learned skill against its gait (0 = keep all)
 
     [orient]                  # dexgrip.training.hierarchical.OrientTrainingConfig (not seed)
     episodes = 50
@@ -67,7 +67,7 @@ RUN_DEFAULTS: dict[str, Any] = {
     "workers": 2,
     "checkpoint_every": 5,
     "skill_eval_episodes": 20,
-    "qualify_episodes": 40,
+    "qualify_episodes": 120,
 }
 
 #: The ``--quick`` preset: a few minutes on two cores.
@@ -114,7 +114,7 @@ class PipelineConfig:
     workers: int = 2
     checkpoint_every: int = 5
     skill_eval_episodes: int = 20
-    qualify_episodes: int = 40
+    qualify_episodes: int = 120
     orient: OrientTrainingConfig = field(default_factory=OrientTrainingConfig)
     skill: Mapping[str, Any] = field(default_factory=dict)
     per_skill: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)

@@ -119,6 +119,7 @@ def _skill_job(
 
     ``progress``: a queue that gets ``(skill, reward per step)`` after every episode.
     """
+    from dexgrip.envs.scripted import HandCodedSkill
     from dexgrip.training.skills import SkillTrainingConfig, evaluate_skill, train_skill
 
     cfg = SkillTrainingConfig.from_dict(config)
@@ -137,14 +138,15 @@ def _skill_job(
         zip(range(len(eps)), eps.returns, eps.lengths, eps.reward_per_step, strict=True),
     )
     t0 = time.perf_counter()
+    starts = {
+        "seed": cfg.seed + EVAL_SEED_OFFSET,
+        "max_steps": cfg.max_steps,
+        "task_prob": cfg.task_prob,
+    }
     metrics = evaluate_skill(
-        skill,
-        res.agent,
-        eval_episodes,
-        seed=cfg.seed + EVAL_SEED_OFFSET,
-        max_steps=cfg.max_steps,
-        observation=getattr(cfg, "observation", "measured"),
+        skill, res.agent, eval_episodes, observation=cfg.observation, **starts
     ).to_dict()
+    gait = evaluate_skill(skill, HandCodedSkill(skill), eval_episodes, **starts).to_dict()
     record = {
         "skill": skill,
         "config": cfg.to_dict(),
@@ -154,6 +156,7 @@ def _skill_job(
         "env_steps": res.env_steps,
         "demo": res.demo,
         "metrics": metrics,
+        "gait_metrics": gait,  # the hand-coded gait on the same evaluation starts
     }
     atomic_write_json(out / f"{skill}.json", record)  # last: marks the skill as finished
     return record
@@ -399,8 +402,9 @@ def _qualified(folder: RunFolder, opts: Any, cfg: PipelineConfig) -> Any:
     ``options/qualification.json``.
 
     A skill whose own greedy evaluation dropped the ball in more than
-    :data:`MAX_SKILL_DROP_RATE` of its episodes is not tried at all (a short in-context trial
-    can be lucky).
+    :data:`MAX_SKILL_DROP_RATE` of its episodes, and more often than its gait on the same
+    starts, is not tried at all (a short in-context trial can be lucky). Skill records
+    without the gait's evaluation (older runs) use the threshold alone.
     """
     from dataclasses import asdict
 
@@ -410,11 +414,10 @@ def _qualified(folder: RunFolder, opts: Any, cfg: PipelineConfig) -> Any:
     screened, rejected = [], {}
     for option in opts:
         meta = folder.skills_dir / f"{option.skill}.json"
-        metrics = read_json(meta, f"metrics of skill {option.skill}").get("metrics", {})
-        drops = float(metrics.get("drop_rate", 1.0))
-        if drops > MAX_SKILL_DROP_RATE:
+        reason = screen_skill(read_json(meta, f"metrics of skill {option.skill}"))
+        if reason is not None:
             screened.append(hand_coded_option(option.skill, **cfg.option))
-            rejected[option.skill] = drops
+            rejected[option.skill] = reason
         else:
             screened.append(option)
     candidates = OptionSet(screened)
@@ -440,8 +443,22 @@ def _qualified(folder: RunFolder, opts: Any, cfg: PipelineConfig) -> Any:
     return chosen
 
 
-#: Learned skills whose own evaluation dropped the ball more often than this are not tried.
+#: Learned skills whose own evaluation dropped the ball more often than this (and than their
+#: gait on the same starts) are not tried.
 MAX_SKILL_DROP_RATE = 0.1
+
+
+def screen_skill(record: dict[str, Any]) -> dict[str, float] | None:
+    """Why a trained skill (its ``skills/SKILL.json`` record) is not tried in context, or
+    None: its evaluation dropped the ball in more than :data:`MAX_SKILL_DROP_RATE` of the
+    episodes and more often than its gait on the same starts (``gait_metrics``; records
+    without it use the threshold alone)."""
+    drops = float(record.get("metrics", {}).get("drop_rate", 1.0))
+    gait = record.get("gait_metrics")
+    gait_drops = float(gait.get("drop_rate", 0.0)) if isinstance(gait, dict) else 0.0
+    if drops > max(MAX_SKILL_DROP_RATE, gait_drops):
+        return {"drop_rate": drops, "gait_drop_rate": gait_drops}
+    return None
 
 
 def _mode(cfg: PipelineConfig, skill: str) -> str:
@@ -622,6 +639,7 @@ def _skill_summary(records: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
     for s, r in records.items():
         out[s] = {
             **dict(r["metrics"]),
+            "gait_drop_rate": (r.get("gait_metrics") or {}).get("drop_rate"),
             "train_episodes": r["episodes"],
             "wall_seconds": r["wall_seconds"],
             "env_steps": r["env_steps"],
@@ -801,13 +819,15 @@ def summary_table(summary: Mapping[str, Any]) -> str:
     if skills:
         lines += [
             "",
-            f"{'skill':<14} {'success':>8} {'drops':>6} {'progress/act':>13} {'train s':>8}"
-            "  frozen",
+            f"{'skill':<14} {'success':>8} {'drops':>6} {'(gait)':>6} {'progress/act':>13}"
+            f" {'train s':>8}  frozen",
         ]
         for s, m in skills.items():
             frozen = {"agent": "learned", "hand_coded": "gait"}.get(used.get(s, ""), "")
+            gait = m.get("gait_drop_rate")
+            gait_cell = "-" if gait is None else f"{gait:.0%}"
             lines.append(
-                f"{s:<14} {m['success_rate']:>8.0%} {m['drop_rate']:>6.0%} "
+                f"{s:<14} {m['success_rate']:>8.0%} {m['drop_rate']:>6.0%} {gait_cell:>6} "
                 f"{m['progress_per_action']:>9.2f} {m['unit']:<3} {m['wall_seconds']:>8.1f}"
                 f"  {frozen}"
             )
