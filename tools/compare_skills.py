@@ -4,12 +4,12 @@ python tools/compare_skills.py RUN [--episodes 40]
 
 For each skill in ``RUN/skills`` (a ``dexgrip run`` with learned skills) both policies run
 ``evaluate_skill`` from its varied evaluation starts (random warm-up levels, chained starts;
-``evaluate_skill``'s defaults, as in the run's own evaluation), with the seed and episode
-length the run used. Prints a
+``evaluate_skill``'s defaults, as in the run's own evaluation), and task starts at the rate
+the skill trained with (``task_prob``), with the seed and episode length the run used. Prints a
 Markdown table: success, drops, progress per action (deg, or mm for lift/lower) and the
 paper's reward per step, each as learned / gait. These are the skills' own starts, not the
-high-level task: there the gaits start from the grasp posture, which their open-loop cycles
-assume (``options/qualification.json`` compares the two inside the task).
+high-level task (``options/qualification.json`` and ``tools/skills_in_context.py`` compare
+the two inside the task).
 """
 
 from __future__ import annotations
@@ -39,7 +39,11 @@ def main() -> None:
         record = json.loads((skills_dir / f"{skill}.json").read_text())
         cfg = record["config"]
         agent = load_agent(skills_dir / f"{skill}.npz")
-        kwargs = {"seed": cfg["seed"] + EVAL_SEED_OFFSET, "max_steps": cfg["max_steps"]}
+        kwargs = {
+            "seed": cfg["seed"] + EVAL_SEED_OFFSET,
+            "max_steps": cfg["max_steps"],
+            "task_prob": cfg.get("task_prob", 0.0),  # runs before task starts had none
+        }
         learned = evaluate_skill(
             skill, agent, args.episodes, observation=cfg["observation"], **kwargs
         )

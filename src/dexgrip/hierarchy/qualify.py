@@ -65,9 +65,16 @@ class ExploringRulePolicy:
         return self.rule.act(obs)
 
 
-def _trial(
-    options: OptionSet, episodes: int, seed: int, explore: float, env_kwargs: dict[str, Any]
+def trial_in_context(
+    options: OptionSet,
+    episodes: int,
+    *,
+    seed: int,
+    explore: float = 0.3,
+    env_kwargs: dict[str, Any] | None = None,
 ) -> Any:
+    """``episodes`` high-level tasks (``dexgrip/Orient-v0`` from ``seed``) over ``options``,
+    chosen by :class:`ExploringRulePolicy`; returns the ``OrientEpisodes``."""
     import gymnasium as gym
 
     from dexgrip.training.hierarchical import evaluate_orient
@@ -76,7 +83,7 @@ def _trial(
         rng = getattr(option.policy, "rng", None)
         if isinstance(rng, np.random.Generator):
             option.policy.rng = np.random.default_rng(seed)
-    env = gym.make("dexgrip/Orient-v0", options=options, **env_kwargs)
+    env = gym.make("dexgrip/Orient-v0", options=options, **dict(env_kwargs or {}))
     try:
         return evaluate_orient(env, ExploringRulePolicy(explore, seed), episodes, seed=seed)
     finally:
@@ -100,14 +107,18 @@ def qualify_options(
     kwargs = dict(env_kwargs or {})
     hand = OptionSet.hand_coded(**(hand_overrides or {}))
     chosen = list(hand)
-    base = _trial(OptionSet(chosen), episodes, seed, explore, kwargs)
+    base = trial_in_context(
+        OptionSet(chosen), episodes, seed=seed, explore=explore, env_kwargs=kwargs
+    )
     report = []
     for i, skill in enumerate(SKILLS):
         option = learned[i]
         if option.source == "hand_coded":
             continue
         candidate = [option if j == i else o for j, o in enumerate(chosen)]
-        res = _trial(OptionSet(candidate), episodes, seed, explore, kwargs)
+        res = trial_in_context(
+            OptionSet(candidate), episodes, seed=seed, explore=explore, env_kwargs=kwargs
+        )
         # a skill the baseline policy never chose leaves the trial unchanged: not exercised,
         # so not trusted (its gait stays)
         exercised = not np.array_equal(res.low_level_actions, base.low_level_actions)

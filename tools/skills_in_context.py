@@ -1,0 +1,71 @@
+"""Each learned skill of a run folder inside the high-level task, among the hand-coded gaits.
+
+python tools/skills_in_context.py RUN [--episodes 60] [--explore 0.3] [--seed 4242]
+
+For the gaits alone and then for each skill of ``RUN/skills`` swapped in alone (the other
+seven stay gaits), ``--episodes`` tasks of ``dexgrip/Orient-v0`` from ``--seed`` are run by
+the hand-coded high level with ``--explore`` random options
+(``dexgrip.hierarchy.qualify.trial_in_context``, the trial that qualification runs, without
+its one-by-one acceptance). Prints a Markdown table: success, drops in all tasks, and the
+median low-level actions per task. The learned options are frozen as the run froze them
+(``stop_at_home``, the run's ``[option]`` overrides).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from dexgrip.agents import load_agent
+from dexgrip.constants import SKILLS
+from dexgrip.hierarchy import Option, OptionSet, hand_coded_option
+from dexgrip.hierarchy.options import option_overrides
+from dexgrip.hierarchy.qualify import trial_in_context
+from dexgrip.training.pipeline import load_run_config
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("run", type=Path, help="a run folder with learned skills")
+    parser.add_argument("--episodes", type=int, default=60)
+    parser.add_argument("--explore", type=float, default=0.3)
+    parser.add_argument("--seed", type=int, default=4242)
+    args = parser.parse_args()
+    skills_dir = args.run / "skills"
+    if not skills_dir.is_dir():
+        parser.error(f"{skills_dir} does not exist: give a run made with learned skills")
+    cfg = load_run_config(args.run)
+    overrides = dict(cfg.option)
+    env_kwargs = {"margin": cfg.orient.margin, "quadrant_margin": cfg.orient.quadrant_margin}
+
+    def learned(skill: str) -> Option:
+        mode = json.loads((skills_dir / f"{skill}.json").read_text())["config"]["observation"]
+        kw = {} if mode == "measured" else {"observation": mode}
+        term = option_overrides(skill, {"stop_at_home": True, **overrides})
+        return Option(skill, load_agent(skills_dir / f"{skill}.npz"), **kw, **term)
+
+    hand = [hand_coded_option(s, **overrides) for s in SKILLS]
+    print(f"| options | success | drops in {args.episodes} tasks | median low-level actions |")
+    print("| --- | --- | --- | --- |")
+    for name in ("gaits only", *SKILLS):
+        options = [learned(s) if s == name else o for s, o in zip(SKILLS, hand, strict=True)]
+        res = trial_in_context(
+            OptionSet(options),
+            args.episodes,
+            seed=args.seed,
+            explore=args.explore,
+            env_kwargs=env_kwargs,
+        )
+        label = name if name == "gaits only" else f"learned `{name}`"
+        print(
+            f"| {label} | {res.success.mean():.1%} | {int(res.drops.sum())} "
+            f"| {np.median(res.low_level_actions):g} |",
+            flush=True,
+        )
+
+
+if __name__ == "__main__":
+    main()
