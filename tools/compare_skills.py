@@ -22,7 +22,7 @@ from dexgrip.agents import load_agent
 from dexgrip.constants import SKILLS
 from dexgrip.envs.scripted import HandCodedSkill
 from dexgrip.training.pipeline import EVAL_SEED_OFFSET
-from dexgrip.training.skills import evaluate_skill
+from dexgrip.training.skills import SkillTrainingConfig, evaluate_skill, evaluation_starts
 
 
 def main() -> None:
@@ -37,16 +37,11 @@ def main() -> None:
     print("| --- | --- | --- | --- | --- |")
     for skill in SKILLS:
         record = json.loads((skills_dir / f"{skill}.json").read_text())
-        cfg = record["config"]
+        cfg = SkillTrainingConfig.from_dict(record["config"])  # older runs: no task starts
         agent = load_agent(skills_dir / f"{skill}.npz")
-        kwargs = {
-            "seed": cfg["seed"] + EVAL_SEED_OFFSET,
-            "max_steps": cfg["max_steps"],
-            "task_prob": cfg.get("task_prob", 0.0),  # runs before task starts had none
-        }
-        learned = evaluate_skill(
-            skill, agent, args.episodes, observation=cfg["observation"], **kwargs
-        )
+        kwargs = {**evaluation_starts(cfg), "seed": cfg.seed + EVAL_SEED_OFFSET}
+        learned = evaluate_skill(skill, agent, args.episodes, **kwargs)
+        kwargs["observation"] = "measured"
         gait = evaluate_skill(skill, HandCodedSkill(skill), args.episodes, **kwargs)
         print(
             f"| `{skill}` | {learned.success_rate:.0%} / {gait.success_rate:.0%} "

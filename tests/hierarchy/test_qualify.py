@@ -75,7 +75,7 @@ def test_a_slower_skill_is_replaced_by_its_gait() -> None:
     options = [hand_coded_option(s) for s in dexgrip.SKILLS]
     i = dexgrip.SKILLS.index("rotate_right")
     options[i] = Option("rotate_right", PausingGait("rotate_right"), quantum=16, max_steps=48)
-    chosen, report = qualify_options(OptionSet(options), episodes=6, seed=5)
+    chosen, report = qualify_options(OptionSet(options), episodes=12, seed=5)
     (trial,) = report
     assert trial.learned_low_level > trial.hand_low_level
     assert not trial.kept_learned and chosen[i].source == "hand_coded"

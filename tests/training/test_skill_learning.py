@@ -109,6 +109,10 @@ def test_task_starts_hand_over_a_held_ball_in_new_orientations() -> None:
     _, info1 = again.reset(seed=5)
     again.close()
     np.testing.assert_allclose(info1["ball_euler"], seen[0], atol=1e-3)
+    with pytest.raises(ValueError, match="task_prob"):
+        make_skill_env("rotate_x_neg", task_prob=1.5)
+    with pytest.raises(ValueError, match="task_options"):
+        make_skill_env("rotate_x_neg", task_prob=0.5, task_options=-1)
 
 
 def test_progress_clip_bounds_the_rotation_term() -> None:

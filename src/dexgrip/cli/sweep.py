@@ -188,7 +188,7 @@ def run_trial(trial: dict[str, Any], spec: dict[str, Any], folder: str) -> dict[
     from dexgrip.training.config import resolve
     from dexgrip.training.pipeline import EVAL_SEED_OFFSET, SKILL_COLUMNS, run_pipeline
     from dexgrip.training.run_folder import atomic_write_csv, atomic_write_json
-    from dexgrip.training.skills import evaluate_skill, train_skill
+    from dexgrip.training.skills import evaluate_skill, evaluation_starts, train_skill
 
     cfg = resolve(_layer(trial, spec), source="sweep")
     out = Path(folder)
@@ -223,9 +223,7 @@ def run_trial(trial: dict[str, Any], spec: dict[str, Any], folder: str) -> dict[
             res.agent,
             int(spec.get("eval_episodes", 10)),
             seed=scfg.seed + EVAL_SEED_OFFSET,
-            max_steps=scfg.max_steps,
-            task_prob=scfg.task_prob,
-            observation=getattr(scfg, "observation", "measured"),
+            **evaluation_starts(scfg),
         )
         tail = e.reward_per_step[-25:]
         result = {

@@ -66,7 +66,7 @@ def cmd_train_skill(args: argparse.Namespace) -> int:
         atomic_write_json,
         default_run_dir,
     )
-    from dexgrip.training.skills import evaluate_skill, train_skill
+    from dexgrip.training.skills import evaluate_skill, evaluation_starts, train_skill
 
     layer: dict = {}
     if args.config is not None:
@@ -115,9 +115,7 @@ def cmd_train_skill(args: argparse.Namespace) -> int:
         res.agent,
         args.eval_episodes,
         seed=scfg.seed + EVAL_SEED_OFFSET,
-        max_steps=scfg.max_steps,
-        task_prob=scfg.task_prob,
-        observation=getattr(scfg, "observation", "measured"),
+        **evaluation_starts(scfg),
     )
     record = {
         "skill": args.skill,

@@ -84,8 +84,9 @@ def trial_in_context(
         if isinstance(rng, np.random.Generator):
             option.policy.rng = np.random.default_rng(seed)
     env = gym.make("dexgrip/Orient-v0", options=options, **dict(env_kwargs or {}))
+    policy = ExploringRulePolicy(explore, seed + 1)  # its own stream, not the starts'
     try:
-        return evaluate_orient(env, ExploringRulePolicy(explore, seed), episodes, seed=seed)
+        return evaluate_orient(env, policy, episodes, seed=seed)
     finally:
         env.close()
 
@@ -93,7 +94,7 @@ def trial_in_context(
 def qualify_options(
     learned: OptionSet,
     *,
-    episodes: int = 40,
+    episodes: int = 120,
     seed: int = 12345,
     explore: float = 0.3,
     env_kwargs: dict[str, Any] | None = None,

@@ -120,7 +120,12 @@ def _skill_job(
     ``progress``: a queue that gets ``(skill, reward per step)`` after every episode.
     """
     from dexgrip.envs.scripted import HandCodedSkill
-    from dexgrip.training.skills import SkillTrainingConfig, evaluate_skill, train_skill
+    from dexgrip.training.skills import (
+        SkillTrainingConfig,
+        evaluate_skill,
+        evaluation_starts,
+        train_skill,
+    )
 
     cfg = SkillTrainingConfig.from_dict(config)
 
@@ -138,14 +143,9 @@ def _skill_job(
         zip(range(len(eps)), eps.returns, eps.lengths, eps.reward_per_step, strict=True),
     )
     t0 = time.perf_counter()
-    starts = {
-        "seed": cfg.seed + EVAL_SEED_OFFSET,
-        "max_steps": cfg.max_steps,
-        "task_prob": cfg.task_prob,
-    }
-    metrics = evaluate_skill(
-        skill, res.agent, eval_episodes, observation=cfg.observation, **starts
-    ).to_dict()
+    starts = {**evaluation_starts(cfg), "seed": cfg.seed + EVAL_SEED_OFFSET}
+    metrics = evaluate_skill(skill, res.agent, eval_episodes, **starts).to_dict()
+    starts["observation"] = "measured"  # the gait reads nothing but its step counter
     gait = evaluate_skill(skill, HandCodedSkill(skill), eval_episodes, **starts).to_dict()
     record = {
         "skill": skill,

@@ -76,6 +76,7 @@ __all__ = [
     "default_config",
     "evaluate_chain",
     "evaluate_skill",
+    "evaluation_starts",
     "make_agent",
     "make_skill_env",
     "prefer_pause_on_ties",
@@ -324,8 +325,9 @@ class VariedStarts(gym.Wrapper):
     the seat with a random orientation, runs the hand-coded options under the rule policy
     with :data:`TASK_EXPLORE` random choices (as in :mod:`dexgrip.hierarchy.qualify`) for the
     lift and ``0..task_options`` further options; the skill then continues from there if the
-    ball is held (5 tries, then a chained or fresh start), with the commanded levels and the
-    ball pose the options left.
+    ball is held and the task not yet done (5 tries, then a chained or fresh start), with the
+    commanded levels and the ball pose the options left. The options and the high-level
+    state are the defaults (gaits with their standard termination, 5 deg margins).
     With probability ``continue_prob`` an episode after a truncated one (ball held) goes on
     from where it stopped. ``info["start"]`` names the start: ``"fresh"``, ``"continue"``,
     ``"task"`` or the predecessor skill.
@@ -348,6 +350,12 @@ class VariedStarts(gym.Wrapper):
         observation: str = "measured",
     ) -> None:
         super().__init__(env)
+        if not (math.isfinite(task_prob) and 0.0 <= task_prob <= 1.0):
+            raise ValueError(f"task_prob must lie in [0, 1], got {task_prob!r}")
+        if isinstance(task_options, bool) or not isinstance(task_options, int | np.integer):
+            raise ValueError(f"task_options must be an integer >= 0, got {task_options!r}")
+        if task_options < 0:
+            raise ValueError(f"task_options must be an integer >= 0, got {task_options!r}")
         self.task_prob = float(task_prob)
         self.task_options = int(task_options)
         self._task_env: Any = None
@@ -432,12 +440,11 @@ class VariedStarts(gym.Wrapper):
                 OptionSet.hand_coded(), backend=self.skill_env.backend, skill_kwargs=kw
             )
         env = self._task_env
-        seed = int(self._rng.integers(2**31 - 1))
-        obs, info = env.reset(seed=seed)
-        policy = ExploringRulePolicy(TASK_EXPLORE, seed)
+        obs, info = env.reset(seed=int(self._rng.integers(2**31 - 1)))
+        policy = ExploringRulePolicy(TASK_EXPLORE, int(self._rng.integers(2**31 - 1)))
         for _ in range(1 + int(self._rng.integers(self.task_options + 1))):
             obs, _, terminated, _, info = env.step(policy.act(obs, action_mask=info["action_mask"]))
-            if info["dropped"] or (terminated and not info["success"]):
+            if info["dropped"] or terminated:  # lost, or the task is done: no hand-over
                 return False
         return self.skill_env._in_hand(info["height"])
 
@@ -832,6 +839,17 @@ class SkillMetrics:
         return asdict(self)
 
 
+def evaluation_starts(config: SkillTrainingConfig) -> dict[str, Any]:
+    """``evaluate_skill`` keywords for a skill trained with ``config``: its episode length and
+    task starts (chains stay ``evaluate_skill``'s longer ones), plus ``observation``."""
+    return {
+        "max_steps": config.max_steps,
+        "task_prob": config.task_prob,
+        "task_options": config.task_options,
+        "observation": config.observation,
+    }
+
+
 def evaluate_skill(
     skill: str,
     policy: Any,
@@ -842,12 +860,14 @@ def evaluate_skill(
     chain_prob: float = 0.5,
     chain_steps: int = 30,
     task_prob: float = 0.0,
+    task_options: int = 3,
     max_steps: int = 40,
     observation: str = "measured",
     env_kwargs: Mapping[str, Any] | None = None,
 ) -> SkillMetrics:
     """Run ``policy`` (``act(obs, greedy=True)``; ``reset()`` called per episode if it has one)
-    on ``skill`` from varied starts (same sampler as training, no drop penalty).
+    on ``skill`` from varied starts (same sampler as training, no drop penalty; by default
+    longer chains and no task starts: :func:`evaluation_starts` gives a config's).
     ``observation`` must be what the policy was trained on (``config.observation``).
 
     Reward per step is the paper's (reward (1)); see :class:`SkillMetrics` for the rest.
@@ -861,6 +881,7 @@ def evaluate_skill(
         chain_prob=chain_prob,
         chain_steps=chain_steps,
         task_prob=task_prob,
+        task_options=task_options,
         max_steps=max_steps,
         observation=observation,
         env_kwargs=env_kwargs,
