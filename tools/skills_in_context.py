@@ -8,23 +8,20 @@ the hand-coded high level with ``--explore`` random options
 (``dexgrip.hierarchy.qualify.trial_in_context``, the trial that qualification runs, without
 its one-by-one acceptance). Prints a Markdown table: success, drops in all tasks, and the
 median low-level actions per task. The learned options are frozen as the run froze them
-(``stop_at_home``, the run's ``[option]`` overrides).
+(``dexgrip.training.pipeline.learned_option``).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import numpy as np
 
-from dexgrip.agents import load_agent
 from dexgrip.constants import SKILLS
-from dexgrip.hierarchy import Option, OptionSet, hand_coded_option
-from dexgrip.hierarchy.options import option_overrides
+from dexgrip.hierarchy import OptionSet, hand_coded_option
 from dexgrip.hierarchy.qualify import trial_in_context
-from dexgrip.training.pipeline import load_run_config
+from dexgrip.training.pipeline import learned_option, load_run_config
 
 
 def main() -> None:
@@ -41,17 +38,14 @@ def main() -> None:
     overrides = dict(cfg.option)
     env_kwargs = {"margin": cfg.orient.margin, "quadrant_margin": cfg.orient.quadrant_margin}
 
-    def learned(skill: str) -> Option:
-        mode = json.loads((skills_dir / f"{skill}.json").read_text())["config"]["observation"]
-        kw = {} if mode == "measured" else {"observation": mode}
-        term = option_overrides(skill, {"stop_at_home": True, **overrides})
-        return Option(skill, load_agent(skills_dir / f"{skill}.npz"), **kw, **term)
-
     hand = [hand_coded_option(s, **overrides) for s in SKILLS]
     print(f"| options | success | drops in {args.episodes} tasks | median low-level actions |")
     print("| --- | --- | --- | --- |")
     for name in ("gaits only", *SKILLS):
-        options = [learned(s) if s == name else o for s, o in zip(SKILLS, hand, strict=True)]
+        options = [
+            learned_option(skills_dir, s, cfg) if s == name else o
+            for s, o in zip(SKILLS, hand, strict=True)
+        ]
         res = trial_in_context(
             OptionSet(options),
             args.episodes,

@@ -356,33 +356,32 @@ def _observation_kw(mode: str) -> dict[str, Any]:
     return {} if mode == "measured" else {"observation": mode}
 
 
+def learned_option(skills_dir: Path, skill: str, cfg: PipelineConfig) -> Any:
+    """The frozen option of a trained skill: ``Option(skill, agent, observation=<the
+    skill's mode>, stop_at_home=True, **cfg.option)`` (``twist_initiation`` for the z twists
+    only: ``option_overrides``)."""
+    from dexgrip.agents import load_agent
+    from dexgrip.hierarchy import Option
+    from dexgrip.hierarchy.options import option_overrides
+
+    term = option_overrides(skill, {"stop_at_home": True, **cfg.option})
+    agent = load_agent(skills_dir / f"{skill}.npz")
+    return Option(skill, agent, **_observation_kw(_mode(cfg, skill)), **term)
+
+
 def freeze_options(folder: RunFolder, cfg: PipelineConfig) -> Any:
     """Write ``options/`` (once) and load it back.
 
-    Learned options: ``Option(skill, agent, observation=<the skill's mode>, **cfg.option)``
-    (``twist_initiation`` for the z twists only: ``option_overrides``);
-    hand-coded ones: :func:`~dexgrip.hierarchy.hand_coded_option` with ``cfg.option``.
+    Learned options: :func:`learned_option`; hand-coded ones:
+    :func:`~dexgrip.hierarchy.hand_coded_option` with ``cfg.option``.
     """
-    from dexgrip.agents import load_agent
-    from dexgrip.hierarchy import Option, OptionSet
-    from dexgrip.hierarchy.options import option_overrides
+    from dexgrip.hierarchy import OptionSet
 
     manifest = folder.options_dir / "manifest.json"
     if not manifest.is_file():
         term = dict(cfg.option)
         if cfg.skills == "learned":
-            learned_term = {"stop_at_home": True, **term}
-            opts = OptionSet(
-                [
-                    Option(
-                        s,
-                        load_agent(folder.skills_dir / f"{s}.npz"),
-                        **_observation_kw(_mode(cfg, s)),
-                        **option_overrides(s, learned_term),
-                    )
-                    for s in SKILLS
-                ]
-            )
+            opts = OptionSet([learned_option(folder.skills_dir, s, cfg) for s in SKILLS])
             if cfg.qualify_episodes:
                 opts = _qualified(folder, opts, cfg)
         elif cfg.skills == "hand-coded":
