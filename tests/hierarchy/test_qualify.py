@@ -91,3 +91,23 @@ def test_rule_policy_over_the_gaits_needs_about_60_low_level_actions() -> None:
     assert res.success.all() and res.drops.sum() == 0
     assert np.median(res.low_level_actions) <= 75
     assert np.median(res.high_level_actions) <= 6
+
+
+def test_a_learned_option_must_do_better_not_just_as_well() -> None:
+    from types import SimpleNamespace
+
+    from dexgrip.hierarchy.qualify import does_better
+
+    def trial(drops: list[int], success: list[int], low: list[int]) -> SimpleNamespace:
+        return SimpleNamespace(
+            drops=np.array(drops), success=np.array(success), low_level_actions=np.array(low)
+        )
+
+    base = trial([0, 1, 0, 0], [1, 1, 1, 0], [60, 70, 80, 90])
+    assert not does_better(base, base)  # a tie (or an option never chosen) keeps the gait
+    assert not does_better(trial([0, 1, 0, 0], [1, 1, 1, 0], [60, 70, 80, 95]), base)  # same
+    assert does_better(trial([0, 0, 0, 0], [1, 1, 1, 0], [60, 70, 80, 90]), base)  # fewer drops
+    assert does_better(trial([0, 1, 0, 0], [1, 1, 1, 1], [60, 70, 80, 90]), base)  # succeeds more
+    assert does_better(trial([0, 1, 0, 0], [1, 1, 1, 0], [50, 60, 80, 90]), base)  # faster
+    assert not does_better(trial([0, 0, 0, 0], [1, 1, 1, 0], [70, 80, 90, 99]), base)  # slower
+    assert not does_better(trial([0, 1, 1, 0], [1, 1, 1, 1], [50, 60, 70, 80]), base)  # drops

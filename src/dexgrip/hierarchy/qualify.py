@@ -11,10 +11,10 @@ never makes (measured: three learned skills that passed 10 rule-only trials with
 then dropped the ball in 95% of the greedy high-level attempts after learning; with 30%
 random options they dropped it in 12-35% of 40 trials against 2.5% for the gaits).
 
-A learned option is kept if it was used (the trial differs from the one before) and, with it,
-the ball was dropped no more often, the task succeeded at least as often and needed no more
-low-level actions (median) than with the set accepted so far; otherwise its gait takes its
-place (the paper's "hand-coded initial policies"). Because each trial includes the skills
+A learned option is kept if, with it, the ball was dropped no more often, the task succeeded
+at least as often and needed no more low-level actions (median) than with the set accepted so
+far, and it was strictly better in one of the three (:func:`does_better`); otherwise its gait
+takes its place (the paper's "hand-coded initial policies"). Because each trial includes the skills
 accepted before it, interactions between learned skills are tested too (measured: skills
 accepted one by one against gaits only were each fine, but together dropped the ball in half
 the attempts). The report says which won and why.
@@ -91,6 +91,21 @@ def trial_in_context(
         env.close()
 
 
+def does_better(trial: Any, base: Any) -> bool:
+    """Whether a trial (``OrientEpisodes``) with a learned option beats the one without it:
+    no more drops, no lower success rate, no higher median of low-level actions, and strictly
+    better in at least one of the three. A tie is no evidence for the learned option, so its
+    gait stays (measured: a learned twist that tied its gait in 120 trial tasks dropped the
+    ball in 3 of 200 greedy evaluations where the gait dropped none); so does an option the
+    trial never chose (the trial is unchanged)."""
+    drops, base_drops = trial.drops.sum(), base.drops.sum()
+    success, base_success = trial.success.mean(), base.success.mean()
+    low = np.median(trial.low_level_actions)
+    base_low = np.median(base.low_level_actions)
+    no_worse = drops <= base_drops and success >= base_success and low <= base_low
+    return bool(no_worse and (drops < base_drops or success > base_success or low < base_low))
+
+
 def qualify_options(
     learned: OptionSet,
     *,
@@ -120,15 +135,7 @@ def qualify_options(
         res = trial_in_context(
             OptionSet(candidate), episodes, seed=seed, explore=explore, env_kwargs=kwargs
         )
-        # a skill the baseline policy never chose leaves the trial unchanged: not exercised,
-        # so not trusted (its gait stays)
-        exercised = not np.array_equal(res.low_level_actions, base.low_level_actions)
-        keep = bool(
-            exercised
-            and res.drops.sum() <= base.drops.sum()
-            and res.success.mean() >= base.success.mean()
-            and np.median(res.low_level_actions) <= np.median(base.low_level_actions)
-        )
+        keep = does_better(res, base)
         report.append(
             Qualification(
                 skill,
