@@ -36,7 +36,6 @@ def main() -> None:
         parser.error(f"{skills_dir} does not exist: give a run made with learned skills")
     cfg = load_run_config(args.run)
     overrides = dict(cfg.option)
-    env_kwargs = {"margin": cfg.orient.margin, "quadrant_margin": cfg.orient.quadrant_margin}
 
     hand = [hand_coded_option(s, **overrides) for s in SKILLS]
     print(f"| options | success | drops in {args.episodes} tasks | median low-level actions |")
@@ -51,7 +50,7 @@ def main() -> None:
             args.episodes,
             seed=args.seed,
             explore=args.explore,
-            env_kwargs=env_kwargs,
+            env_kwargs=cfg.orient.margins(),
         )
         label = name if name == "gaits only" else f"learned `{name}`"
         print(

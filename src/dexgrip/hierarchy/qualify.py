@@ -14,8 +14,8 @@ random options they dropped it in 12-35% of 40 trials against 2.5% for the gaits
 A learned option is kept if, with it, the ball was dropped no more often, the task succeeded
 at least as often and needed no more low-level actions (median) than with the set accepted so
 far, and it was strictly better in one of the three (:func:`does_better`); otherwise its gait
-takes its place (the paper's "hand-coded initial policies"). Because each trial includes the skills
-accepted before it, interactions between learned skills are tested too (measured: skills
+takes its place (the paper's "hand-coded initial policies"). Because each trial includes the
+skills accepted before it, interactions between learned skills are tested too (measured: skills
 accepted one by one against gaits only were each fine, but together dropped the ball in half
 the attempts). The report says which won and why.
 """

@@ -339,6 +339,10 @@ class OrientTrainingConfig:
     check_episodes: int = 20
     seed: int = 0
 
+    def margins(self) -> dict[str, float]:
+        """``OrientEnv`` keywords of the high-level state's hysteresis (deg)."""
+        return {"margin": self.margin, "quadrant_margin": self.quadrant_margin}
+
     def __post_init__(self) -> None:
         if self.algorithm not in ORIENT_ALGORITHMS:
             raise ValueError(f"algorithm={self.algorithm!r} is not one of {ORIENT_ALGORITHMS}")
@@ -396,7 +400,6 @@ def make_orient_env(options: Any, config: OrientTrainingConfig, **kwargs: Any) -
         options=options,
         start=config.start,
         reward=config.reward,
-        margin=config.margin,
-        quadrant_margin=config.quadrant_margin,
+        **config.margins(),
         **kwargs,
     )

@@ -426,7 +426,7 @@ def _qualified(folder: RunFolder, opts: Any, cfg: PipelineConfig) -> Any:
         candidates,
         episodes=episodes,
         seed=cfg.seed + 7919,
-        env_kwargs={"margin": cfg.orient.margin, "quadrant_margin": cfg.orient.quadrant_margin},
+        env_kwargs=cfg.orient.margins(),
         hand_overrides=dict(cfg.option),
     )
     folder.options_dir.mkdir(parents=True, exist_ok=True)

@@ -352,9 +352,8 @@ class VariedStarts(gym.Wrapper):
         super().__init__(env)
         if not (math.isfinite(task_prob) and 0.0 <= task_prob <= 1.0):
             raise ValueError(f"task_prob must lie in [0, 1], got {task_prob!r}")
-        if isinstance(task_options, bool) or not isinstance(task_options, int | np.integer):
-            raise ValueError(f"task_options must be an integer >= 0, got {task_options!r}")
-        if task_options < 0:
+        is_int = isinstance(task_options, int | np.integer) and not isinstance(task_options, bool)
+        if not (is_int and task_options >= 0):
             raise ValueError(f"task_options must be an integer >= 0, got {task_options!r}")
         self.task_prob = float(task_prob)
         self.task_options = int(task_options)
@@ -388,15 +387,19 @@ class VariedStarts(gym.Wrapper):
         if self.grasp_bonus:
             self.grasp_levels()  # before any episode: this reset disturbs nothing
 
+    def _skill_env_kwargs(self) -> dict[str, float]:
+        """The trained skill's env parameters, for the envs that prepare its starts."""
+        env = self.skill_env
+        return {
+            "gamma": env.gamma,
+            "max_height": env.max_height,
+            "bottom_height": env.bottom_height,
+        }
+
     def _pred_env(self, name: str) -> SkillEnv:
         env = self._pred_envs.get(name)
         if env is None:
-            kw = {
-                "gamma": self.skill_env.gamma,
-                "max_height": self.skill_env.max_height,
-                "bottom_height": self.skill_env.bottom_height,
-            }
-            env = SkillEnv(name, backend=self.skill_env.backend, **kw)
+            env = SkillEnv(name, backend=self.skill_env.backend, **self._skill_env_kwargs())
             self._pred_envs[name] = env
         return env
 
@@ -431,13 +434,10 @@ class VariedStarts(gym.Wrapper):
         from dexgrip.hierarchy.qualify import ExploringRulePolicy
 
         if self._task_env is None:
-            kw = {
-                "gamma": self.skill_env.gamma,
-                "max_height": self.skill_env.max_height,
-                "bottom_height": self.skill_env.bottom_height,
-            }
             self._task_env = OrientEnv(
-                OptionSet.hand_coded(), backend=self.skill_env.backend, skill_kwargs=kw
+                OptionSet.hand_coded(),
+                backend=self.skill_env.backend,
+                skill_kwargs=self._skill_env_kwargs(),
             )
         env = self._task_env
         obs, info = env.reset(seed=int(self._rng.integers(2**31 - 1)))
