@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from dexgrip.agents import load_agent
-from dexgrip.agents.smdp import SMDPDynaQ, SMDPQLearning
+from dexgrip.agents.smdp import SMDPDynaQ, SMDPQLearning, Symmetry
 
 
 class Corridor(gym.Env):
@@ -170,3 +170,95 @@ def test_dyna_bonus_is_capped_so_a_loop_of_cheap_options_stays_bounded() -> None
     planned = np.stack([agent.q_values(s) for s in (0, 1)])
     np.testing.assert_allclose(planned, 0.0, atol=1e-6)  # -1 + 25 and -20 + 25: capped at free
     assert agent.greedy_values(0) == pytest.approx([-21.0, -20.0])  # greedy: data only
+
+
+class MirrorLine(gym.Env):
+    """States 0..4 in a row, ends 0 and 4 terminal; action 0 moves left, 1 right, 2 jumps to
+    1 or 3 (from the centre only, by a coin). Mirror s -> 4 - s, left <-> right, jump fixed."""
+
+    observation_space = gym.spaces.Discrete(5)
+    action_space = gym.spaces.Discrete(3)
+
+
+MIRROR = Symmetry(
+    states=np.array([4, 3, 2, 1, 0]), actions=np.array([1, 0, 2]), shared=np.ones(3, bool)
+)
+
+
+def mirror_agent(**kwargs) -> SMDPDynaQ:
+    space = MirrorLine()
+    kwargs = {"alpha": 0.5, "gamma": 1.0, "epsilon": 0.0, "seed": 0, "known_after": 1, **kwargs}
+    return SMDPDynaQ(space.observation_space, space.action_space, **kwargs)
+
+
+def try_option(agent: SMDPDynaQ, s: int, a: int, reward: float, s2: int, end: bool) -> None:
+    """One episode of one option: ``a`` in ``s`` (whatever the agent chose) leads to ``s2``."""
+    agent.start(s)
+    agent._a = a
+    agent.step(reward, s2, end, False)
+
+
+def test_symmetric_dyna_knows_the_mirror_image_of_what_it_tried() -> None:
+    """Only the left half is ever visited; the greedy policy of the right half comes from the
+    mirrored samples (without the symmetry those options are untried and ruled out)."""
+    for symmetries, expect in (((MIRROR,), 1), ((), None)):
+        agent = mirror_agent(symmetries=symmetries)
+        try_option(agent, 1, 0, -1.0, 0, True)  # left from 1 ends the episode
+        try_option(agent, 2, 0, -1.0, 1, True)
+        counts = agent._count.sum(axis=2)
+        if expect is None:
+            assert counts[3].sum() == 0 and agent.greedy_values(3).max() < -1e8
+        else:
+            assert counts[3, 1] == counts[1, 0] == 1  # right from 3 mirrors left from 1
+            assert counts[2, 1] == counts[2, 0] == 1
+            assert agent._count[3, 1, 5] == 1  # the terminal column maps to itself
+            assert agent.act(3, greedy=True) == expect
+            np.testing.assert_allclose(agent.greedy_values(3)[1], -1.0)
+
+
+def test_a_pair_that_is_its_own_image_gets_one_sample_split_between_the_outcomes() -> None:
+    agent = mirror_agent(symmetries=(MIRROR,))
+    try_option(agent, 2, 2, -3.0, 1, False)  # the jump from the centre: its own image
+    np.testing.assert_allclose(agent._count[2, 2, :5], [0, 0.5, 0, 0.5, 0])
+    np.testing.assert_allclose(agent._reward[2, 2], -3.0)  # still one sample's reward
+
+
+def test_options_not_shared_are_not_mirrored() -> None:
+    unshared = Symmetry(MIRROR.states, MIRROR.actions, shared=np.array([False, False, True]))
+    agent = mirror_agent(symmetries=(unshared,))
+    try_option(agent, 1, 0, -1.0, 0, True)
+    assert agent._count[3].sum() == 0 and agent._count[1, 0].sum() == 1
+
+
+def test_masks_are_recorded_for_the_mirror_image_too() -> None:
+    agent = mirror_agent(symmetries=(MIRROR,))
+    agent.start(1, action_mask=np.array([1, 0, 1]))
+    np.testing.assert_array_equal(agent._allowed[3], [False, True, True])
+
+
+def test_symmetries_survive_a_file_round_trip(tmp_path: Path) -> None:
+    agent = mirror_agent(symmetries=(MIRROR,))
+    try_option(agent, 1, 0, -1.0, 0, True)
+    loaded = load_agent(agent.save(tmp_path / "hl.npz"))
+    assert isinstance(loaded, SMDPDynaQ) and len(loaded.symmetries) == 1
+    np.testing.assert_array_equal(loaded.symmetries[0].states, MIRROR.states)
+    try_option(loaded, 1, 0, -1.0, 0, True)  # a second try, mirrored by the loaded agent too
+    assert loaded._count[3, 1, 5] == loaded._count[1, 0, 5] == 2
+
+
+def test_bad_symmetries_are_refused() -> None:
+    with pytest.raises(ValueError, match="permutation"):
+        Symmetry(np.array([0, 0, 2, 3, 4]), MIRROR.actions, MIRROR.shared)
+    with pytest.raises(ValueError, match="same for an action and its image"):
+        Symmetry(MIRROR.states, MIRROR.actions, np.array([True, False, True]))
+    with pytest.raises(ValueError, match="one flag per action"):
+        Symmetry(MIRROR.states, MIRROR.actions, np.ones(2, bool))
+    with pytest.raises(ValueError, match="agent has 5"):
+        mirror_agent(symmetries=(Symmetry(np.arange(4), MIRROR.actions, MIRROR.shared),))
+    with pytest.raises(ValueError, match="not the identity"):
+        mirror_agent(symmetries=(Symmetry(np.arange(5), np.arange(3), np.ones(3, bool)),))
+    shift = Symmetry(np.array([1, 2, 3, 4, 0]), np.arange(3), np.ones(3, bool))
+    with pytest.raises(ValueError, match="group"):
+        mirror_agent(symmetries=(shift,))  # its powers are missing
+    with pytest.raises(ValueError, match="a symmetry must be"):
+        mirror_agent(symmetries=({"states": [0, 1]},))

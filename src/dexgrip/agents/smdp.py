@@ -12,6 +12,8 @@ masks come with each call.
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
@@ -124,6 +126,88 @@ def epsilon_greedy_masked(q: np.ndarray, epsilon: float, rng: np.random.Generato
     return greedy_action(q, rng)
 
 
+@dataclass(frozen=True, eq=False)
+class Symmetry:
+    """A symmetry of a discrete SMDP: a permutation of the states and one of the actions under
+    which every transition keeps its probability, reward and duration,
+    ``P(g(s'), r, tau | g(s), g(a)) = P(s', r, tau | s, a)``, and every action's image can
+    start wherever the action can.
+
+    Attributes:
+        states: ``states[s]`` is the image of state ``s`` (a permutation of ``range(n)``).
+        actions: ``actions[a]`` is the image of action ``a`` (a permutation).
+        shared: per action, whether its transitions really are symmetric (for example a
+            hand-coded gait and its mirror image, but not a learned table); transitions of the
+            others are not mirrored. It must be the same for an action and its image.
+    """
+
+    states: np.ndarray
+    actions: np.ndarray
+    shared: np.ndarray
+
+    def __post_init__(self) -> None:
+        for name in ("states", "actions"):
+            perm = np.asarray(getattr(self, name))
+            if perm.ndim != 1 or sorted(perm.tolist()) != list(range(perm.size)):
+                raise ValueError(f"Symmetry.{name} must be a permutation of 0..n-1, got {perm!r}")
+            object.__setattr__(self, name, perm.astype(np.int64))
+        shared = np.asarray(self.shared)
+        if shared.shape != self.actions.shape:
+            raise ValueError(
+                f"Symmetry.shared must have one flag per action ({self.actions.size}), "
+                f"got shape {shared.shape}"
+            )
+        shared = shared.astype(bool)
+        if (shared != shared[self.actions]).any():
+            raise ValueError("Symmetry.shared must be the same for an action and its image")
+        object.__setattr__(self, "shared", shared)
+
+    def to_dict(self) -> dict[str, list[Any]]:
+        """JSON form (the agent file's hyper-parameters)."""
+        return {
+            "states": self.states.tolist(),
+            "actions": self.actions.tolist(),
+            "shared": self.shared.tolist(),
+        }
+
+    @classmethod
+    def coerce(cls, value: Symmetry | Mapping[str, Any]) -> Symmetry:
+        """A :class:`Symmetry` from itself or from :meth:`to_dict`'s form."""
+        if isinstance(value, Symmetry):
+            return value
+        if isinstance(value, Mapping) and set(value) == {"states", "actions", "shared"}:
+            return cls(**{k: np.asarray(v) for k, v in value.items()})
+        raise ValueError(
+            f"a symmetry must be a Symmetry or a dict with states, actions and shared, got "
+            f"{value!r}"
+        )
+
+
+def _symmetry_group(
+    symmetries: Sequence[Symmetry], n_states: int, n_actions: int
+) -> list[Symmetry]:
+    """The identity followed by ``symmetries``; checks sizes and that they form a group."""
+    identity = Symmetry(np.arange(n_states), np.arange(n_actions), np.ones(n_actions, bool))
+    group = [identity, *symmetries]
+    for g in symmetries:
+        if g.states.size != n_states or g.actions.size != n_actions:
+            raise ValueError(
+                f"a symmetry maps {g.states.size} states and {g.actions.size} actions; the "
+                f"agent has {n_states} and {n_actions}"
+            )
+    keys = {(g.states.tobytes(), g.actions.tobytes()) for g in group}
+    if len(keys) != len(group):
+        raise ValueError("symmetries must be distinct and not the identity")
+    for g in group:
+        for h in group:
+            composed = (g.states[h.states].tobytes(), g.actions[h.actions].tobytes())
+            if composed not in keys:
+                raise ValueError(
+                    "symmetries must form a group with the identity (add their compositions)"
+                )
+    return group
+
+
 class SMDPDynaQ(SMDPQLearning):
     """Model-based SMDP Q-learning (Dyna-style planning to convergence on a learned model).
 
@@ -147,6 +231,14 @@ class SMDPDynaQ(SMDPQLearning):
     Optimism is for exploring only: the greedy policy (``act(obs, greedy=True)``, what a frozen
     or evaluated agent does) comes from a second plan on the same model in which every option
     tried at least once is valued by its data and never-tried options are ruled out.
+
+    ``symmetries`` (:class:`Symmetry`, forming a group with the identity) are known
+    symmetries of the SMDP: each real transition ``(s, o, r, tau, s')`` of a shared option is
+    also a sample of its image ``(g(s), g(o), r, tau, g(s'))``, so the model of an option is
+    learned from its own tries and its images' (data augmentation by an MDP homomorphism,
+    Ravindran & Barto 2002). A pair that is its own image (``g(s), g(o) = s, o``) gets its
+    sample split between ``s'`` and ``g(s')``, weight 1 in all: it is still one sample.
+    Action masks seen in a state are also recorded for its images.
     """
 
     algorithm: ClassVar[str] = "SMDPDynaQ"
@@ -157,6 +249,7 @@ class SMDPDynaQ(SMDPQLearning):
         sweeps: int = 200,
         known_after: int = 2,
         bonus: float = 0.0,
+        symmetries: Sequence[Symmetry | Mapping[str, Any]] = (),
         **kwargs: Any,
     ) -> None:
         super().__init__(*args, table="dense", **kwargs)
@@ -168,6 +261,10 @@ class SMDPDynaQ(SMDPQLearning):
         self.known_after = int(known_after)
         self.bonus = float(bonus)
         s, a = self.n_states, self.n_actions
+        self.symmetries = tuple(Symmetry.coerce(g) for g in symmetries)
+        self._group = _symmetry_group(self.symmetries, s, a)
+        # state images with the terminal column (index s) mapped to itself
+        self._state_images = [np.append(g.states, s) for g in self._group]
         self._count = np.zeros((s, a, s + 1), dtype=np.float64)  # last column: terminal
         self._discount = np.zeros((s, a, s + 1), dtype=np.float64)
         self._reward = np.zeros((s, a), dtype=np.float64)
@@ -178,7 +275,7 @@ class SMDPDynaQ(SMDPQLearning):
     def start(self, obs: Any, action_mask: np.ndarray | None = None) -> int:
         mask = self._check_mask(action_mask)
         if mask is not None:
-            self._allowed[self.indexer(obs)] = mask
+            self._record_mask(self.indexer(obs), mask)
         return super().start(obs, action_mask=action_mask)
 
     def greedy_values(self, obs: Any) -> np.ndarray:
@@ -196,6 +293,8 @@ class SMDPDynaQ(SMDPQLearning):
         params = {**super().hyperparameters(), "sweeps": self.sweeps}
         params["known_after"] = self.known_after
         params["bonus"] = self.bonus
+        if self.symmetries:
+            params["symmetries"] = [g.to_dict() for g in self.symmetries]
         params.pop("table", None)  # always dense
         return params
 
@@ -208,10 +307,8 @@ class SMDPDynaQ(SMDPQLearning):
         s2 = self.n_states if terminated else self.indexer(next_obs)
         mask = getattr(self, "_mask", None)
         if not terminated and mask is not None:
-            self._allowed[s2] = mask
-        self._count[s, a, s2] += 1.0
-        self._discount[s, a, s2] += self.gamma ** getattr(self, "_duration", 1)
-        self._reward[s, a] += reward
+            self._record_mask(s2, mask)
+        self._record(s, a, s2, reward, self.gamma ** getattr(self, "_duration", 1))
         self._duration = 1
         self._plan()
         if done:
@@ -220,6 +317,26 @@ class SMDPDynaQ(SMDPQLearning):
         a2 = epsilon_greedy_masked(q2, self.epsilon, self.rng)
         self._s, self._a = s2, a2
         return a2
+
+    def _record(self, s: int, a: int, s2: int, reward: float, discount: float) -> None:
+        """Count one transition (``s2 = n_states``: terminal) and its images."""
+        images: dict[tuple[int, int], list[int]] = {}
+        for g, states in zip(self._group, self._state_images, strict=True):
+            if g.shared[a]:  # always for the identity
+                images.setdefault((int(states[s]), int(g.actions[a])), []).append(int(states[s2]))
+        for (gs, ga), outcomes in images.items():
+            weight = 1.0 / len(outcomes)  # one sample per pair, however many g map onto it
+            for gs2 in outcomes:
+                self._count[gs, ga, gs2] += weight
+                self._discount[gs, ga, gs2] += weight * discount
+            self._reward[gs, ga] += reward
+
+    def _record_mask(self, s: int, mask: np.ndarray) -> None:
+        """The options that can start in ``s``, and (by symmetry) in its images."""
+        for g in self._group:
+            image = np.zeros_like(mask)
+            image[g.actions] = mask
+            self._allowed[g.states[s]] = image
 
     def _plan(self) -> None:
         """Value iteration on the empirical SMDP: the optimistic plan goes into the table
