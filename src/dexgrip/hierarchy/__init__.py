@@ -9,6 +9,7 @@ from dexgrip.hierarchy.observation import (
 )
 from dexgrip.hierarchy.options import Option, OptionSet, OptionSetError, hand_coded_option
 from dexgrip.hierarchy.orient_env import OrientEnv
+from dexgrip.hierarchy.symmetry import mirror_symmetry
 
 __all__ = [
     "HEIGHT_STATES",
@@ -21,4 +22,5 @@ __all__ = [
     "OptionSetError",
     "OrientEnv",
     "hand_coded_option",
+    "mirror_symmetry",
 ]

@@ -314,6 +314,11 @@ class OrientTrainingConfig:
             options' rewards when choosing what to try (0 = none). 10 (in low-level steps):
             an option a few tries made look worse by up to that much is tried again, so an
             unlucky first try (a twist that wobbled the target off the top) is not final.
+        symmetry: SMDPDynaQ only: count each transition of a hand-coded option also as a
+            sample of its mirror image (:func:`dexgrip.hierarchy.symmetry.mirror_symmetry`;
+            the gripper and its gaits are mirror symmetric). Over 24 seeds of hand-coded
+            options: robust after a median of 11 episodes instead of 16, stable after 12.5
+            instead of 17.5 (docs/results.md).
         margin: hysteresis (deg) of the on-top and heading-ok states (``OrientEnv``).
         quadrant_margin: hysteresis (deg) of the quadrants (``OrientEnv``).
         check_every: training episodes between checks of the greedy policy on fixed starts
@@ -333,6 +338,7 @@ class OrientTrainingConfig:
     eval_episodes: int = 200
     known_after: int = 3
     bonus: float = 10.0
+    symmetry: bool = True
     margin: float = 5.0
     quadrant_margin: float = 0.0
     check_every: int = 2
@@ -381,11 +387,16 @@ def make_orient_agent(env: Any, config: OrientTrainingConfig) -> Any:
         "seed": config.seed,
     }
     if config.algorithm == "SMDPDynaQ":
+        from dexgrip.hierarchy.symmetry import mirror_symmetry
+
+        base = env.unwrapped
+        mirror = mirror_symmetry(base.observer, base.option_set) if config.symmetry else None
         return SMDPDynaQ(
             env.observation_space,
             env.action_space,
             known_after=config.known_after,
             bonus=config.bonus,
+            symmetries=() if mirror is None else (mirror,),
             **kwargs,
         )
     return SMDPQLearning(env.observation_space, env.action_space, **kwargs)
