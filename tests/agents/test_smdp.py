@@ -180,9 +180,7 @@ class MirrorLine(gym.Env):
     action_space = gym.spaces.Discrete(3)
 
 
-MIRROR = Symmetry(
-    states=np.array([4, 3, 2, 1, 0]), actions=np.array([1, 0, 2]), shared=np.ones(3, bool)
-)
+MIRROR = Symmetry(states=np.array([4, 3, 2, 1, 0]), actions=np.array([1, 0, 2]))
 
 
 def mirror_agent(**kwargs) -> SMDPDynaQ:
@@ -217,17 +215,21 @@ def test_symmetric_dyna_knows_the_mirror_image_of_what_it_tried() -> None:
 
 
 def test_a_pair_that_is_its_own_image_gets_one_sample_split_between_the_outcomes() -> None:
-    agent = mirror_agent(symmetries=(MIRROR,))
-    try_option(agent, 2, 2, -3.0, 1, False)  # the jump from the centre: its own image
+    agent = mirror_agent(symmetries=(MIRROR,), gamma=0.5, known_after=1)
+    agent.start(2)
+    agent._a = 2  # the jump from the centre: its own image
+    agent.step(-3.0, 1, False, False, duration=2)
     np.testing.assert_allclose(agent._count[2, 2, :5], [0, 0.5, 0, 0.5, 0])
+    assert agent._count[2, 2].sum() == 1  # one try towards known_after, not two
+    np.testing.assert_allclose(agent._discount[2, 2].sum(), 0.25)  # gamma ** 2, weight 1
     np.testing.assert_allclose(agent._reward[2, 2], -3.0)  # still one sample's reward
-
-
-def test_options_not_shared_are_not_mirrored() -> None:
-    unshared = Symmetry(MIRROR.states, MIRROR.actions, shared=np.array([False, False, True]))
-    agent = mirror_agent(symmetries=(unshared,))
-    try_option(agent, 1, 0, -1.0, 0, True)
-    assert agent._count[3].sum() == 0 and agent._count[1, 0].sum() == 1
+    # the plan: -3 + 0.25 * (V(1) + V(3)) / 2 with the untried options of 1 and 3 at q_init 0
+    np.testing.assert_allclose(agent.q_values(2)[2], -3.0)
+    # ... and once left from 1 is known to end at once for -1, V(1) = V(3) = -1 by the mirror
+    agent.start(1)
+    agent._a = 0
+    agent.step(-1.0, 0, True, False, duration=1)
+    np.testing.assert_allclose(agent.greedy_values(2)[2], -3.0 + 0.25 * -1.0)
 
 
 def test_masks_are_recorded_for_the_mirror_image_too() -> None:
@@ -242,22 +244,19 @@ def test_symmetries_survive_a_file_round_trip(tmp_path: Path) -> None:
     loaded = load_agent(agent.save(tmp_path / "hl.npz"))
     assert isinstance(loaded, SMDPDynaQ) and len(loaded.symmetries) == 1
     np.testing.assert_array_equal(loaded.symmetries[0].states, MIRROR.states)
+    np.testing.assert_array_equal(loaded.symmetries[0].actions, MIRROR.actions)
     try_option(loaded, 1, 0, -1.0, 0, True)  # a second try, mirrored by the loaded agent too
     assert loaded._count[3, 1, 5] == loaded._count[1, 0, 5] == 2
 
 
 def test_bad_symmetries_are_refused() -> None:
     with pytest.raises(ValueError, match="permutation"):
-        Symmetry(np.array([0, 0, 2, 3, 4]), MIRROR.actions, MIRROR.shared)
-    with pytest.raises(ValueError, match="same for an action and its image"):
-        Symmetry(MIRROR.states, MIRROR.actions, np.array([True, False, True]))
-    with pytest.raises(ValueError, match="one flag per action"):
-        Symmetry(MIRROR.states, MIRROR.actions, np.ones(2, bool))
+        Symmetry(np.array([0, 0, 2, 3, 4]), MIRROR.actions)
     with pytest.raises(ValueError, match="agent has 5"):
-        mirror_agent(symmetries=(Symmetry(np.arange(4), MIRROR.actions, MIRROR.shared),))
+        mirror_agent(symmetries=(Symmetry(np.arange(4), MIRROR.actions),))
     with pytest.raises(ValueError, match="not the identity"):
-        mirror_agent(symmetries=(Symmetry(np.arange(5), np.arange(3), np.ones(3, bool)),))
-    shift = Symmetry(np.array([1, 2, 3, 4, 0]), np.arange(3), np.ones(3, bool))
+        mirror_agent(symmetries=(Symmetry(np.arange(5), np.arange(3)),))
+    shift = Symmetry(np.array([1, 2, 3, 4, 0]), np.arange(3))
     with pytest.raises(ValueError, match="group"):
         mirror_agent(symmetries=(shift,))  # its powers are missing
     with pytest.raises(ValueError, match="a symmetry must be"):

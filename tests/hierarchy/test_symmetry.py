@@ -21,7 +21,7 @@ def state(height: int, orientation: str) -> int:
 
 def test_the_mirror_of_heading_0_swaps_quadrants_1_and_3_and_the_x_tilts() -> None:
     g = mirror_symmetry(HighLevelObserver(), OptionSet.hand_coded())
-    assert g is not None and g.shared.all()
+    assert g is not None
     for a, b in (("q1_low", "q3_low"), ("q3_high", "q1_high"), ("top_ccw", "top_cw")):
         for h in range(3):
             assert g.states[state(h, a)] == state(h, b)
@@ -38,58 +38,83 @@ def test_the_mirror_of_heading_0_swaps_quadrants_1_and_3_and_the_x_tilts() -> No
     assert (g.states[g.states] == np.arange(N_STATES)).all()  # a mirror undoes itself
 
 
-def test_other_headings() -> None:
-    g = mirror_symmetry(HighLevelObserver(heading=270.0), OptionSet.hand_coded())
-    assert g is not None and g.states[state(1, "q2_low")] == state(1, "q4_low")
-    assert SKILLS[g.actions[SKILLS.index("rotate_y_pos")]] == "rotate_y_neg"
-    assert g.states[state(1, "q1_low")] == state(1, "q1_low")
-    assert mirror_symmetry(HighLevelObserver(heading=30.0), OptionSet.hand_coded()) is None
+def test_only_headings_on_the_seats_mirror_plane_have_a_mirror() -> None:
+    """The seat's pads are symmetric about the x-z plane only."""
+    g = mirror_symmetry(HighLevelObserver(heading=180.0), OptionSet.hand_coded())
+    assert g is not None and g.states[state(1, "q1_low")] == state(1, "q3_low")
+    for heading in (90.0, 270.0, 30.0):
+        assert mirror_symmetry(HighLevelObserver(heading=heading), OptionSet.hand_coded()) is None
 
 
-def test_learned_options_and_changed_settings_are_not_shared(make_agent_options) -> None:
+def test_no_mirror_with_a_learned_option_or_unequal_settings(make_agent_options) -> None:
+    """A learned option leaves a posture that is not mirrored, so one is enough to lose it."""
     options = list(OptionSet.hand_coded())
-    learned = make_agent_options()
-    options[SKILLS.index("rotate_x_pos")] = learned[SKILLS.index("rotate_x_pos")]
-    options[SKILLS.index("lift")] = learned[SKILLS.index("lift")]
+    options[SKILLS.index("lift")] = make_agent_options()[SKILLS.index("lift")]
+    assert mirror_symmetry(HighLevelObserver(), OptionSet(options)) is None
+    options = list(OptionSet.hand_coded())
     i = SKILLS.index("rotate_right")
     options[i] = dataclasses.replace(options[i], max_steps=options[i].max_steps + 6)
-    g = mirror_symmetry(HighLevelObserver(), OptionSet(options))
-    assert g is not None
-    off = {SKILLS[a] for a in np.flatnonzero(~g.shared)}
-    assert off == {"lift", "rotate_x_pos", "rotate_x_neg", "rotate_right", "rotate_left"}
-    options[i] = dataclasses.replace(options[i], initiation="held")  # its mirror: "top"
     assert mirror_symmetry(HighLevelObserver(), OptionSet(options)) is None
+    options[i] = dataclasses.replace(options[i], max_steps=options[i].max_steps - 6)
+    assert mirror_symmetry(HighLevelObserver(), OptionSet(options)) is not None
+
+
+def _run_mirrored(env: OrientEnv, g, start: str, quat: np.ndarray, plan: list[int], seed: int):
+    """The high-level states (index, elevation, azimuth, heading error) of ``plan`` from
+    ``quat``, and of the mirrored plan from the mirrored ball (w, x, y, z) -> (w, -x, y, -z)."""
+    runs = []
+    for ball, actions in ((quat, plan), (quat * [1, -1, 1, -1], g.actions[plan])):
+        obs, _ = env.reset(seed=seed, options={"start": start, "ball_quat": ball})
+        seen = [(int(obs), env._hl.elevation, env._hl.azimuth, env._hl.heading_error)]
+        for action in actions:
+            if not env.action_mask()[action]:
+                continue
+            obs, _, terminated, truncated, _ = env.step(int(action))
+            seen.append((int(obs), env._hl.elevation, env._hl.azimuth, env._hl.heading_error))
+            if terminated or truncated:
+                break
+        runs.append(seen)
+    return runs
+
+
+def _assert_mirrored(g, runs) -> None:
+    assert len(runs[0]) == len(runs[1]) > 1
+    for mine, image in zip(*runs, strict=True):
+        assert g.states[mine[0]] == image[0]
+        assert image[1] == pytest.approx(mine[1], abs=1e-3)  # elevation, deg
+        if mine[1] < 89.9:  # straight up has no azimuth
+            assert abs((image[2] + mine[2] + 180.0) % 360.0 - 180.0) < 1e-3  # -> -azimuth
+        assert image[3] == pytest.approx(-mine[3], abs=1e-3)  # heading error -> -error
 
 
 @pytest.mark.parametrize("seed", [0, 1])
-def test_hand_coded_gaits_from_mirrored_orientations_end_in_mirrored_states(seed: int) -> None:
-    """The physics behind the symmetry: the ball (w, x, y, z) mirrored in the x-z plane is
-    (w, -x, y, -z); lift and three random options, then their mirror images."""
+def test_tilts_from_mirrored_orientations_end_in_mirrored_states(seed: int) -> None:
+    """The physics behind the symmetry: lift from the seat and three random tilts, then
+    their mirror images (measured: equal to ~1e-8 deg)."""
     env = OrientEnv(OptionSet.hand_coded())
     g = mirror_symmetry(env.observer, env.option_set)
     assert g is not None
     rng = np.random.default_rng(seed)
     for trial in range(3):
-        quat = random_quat(rng)
-        plan = [SKILLS.index("lift"), *rng.integers(1, 7, size=3).tolist()]
-        runs = []
-        for ball, actions in ((quat, plan), (quat * [1, -1, 1, -1], g.actions[plan])):
-            obs, _ = env.reset(seed=trial, options={"start": "rest", "ball_quat": ball})
-            seen = [(int(obs), env._hl.elevation, env._hl.azimuth, env._hl.heading_error)]
-            for action in actions:
-                if not env.action_mask()[action]:
-                    continue
-                obs, _, terminated, truncated, _ = env.step(int(action))
-                seen.append((int(obs), env._hl.elevation, env._hl.azimuth, env._hl.heading_error))
-                if terminated or truncated:
-                    break
-            runs.append(seen)
-        assert len(runs[0]) == len(runs[1]) > 1
-        for mine, image in zip(*runs, strict=True):
-            assert g.states[mine[0]] == image[0]
-            assert image[1] == pytest.approx(mine[1], abs=1.0)  # elevation, deg
-            assert abs((image[2] + mine[2] + 180.0) % 360.0 - 180.0) < 1.0  # azimuth -> -azimuth
-            assert image[3] == pytest.approx(-mine[3], abs=1.0)  # heading error -> -error
+        plan = [SKILLS.index("lift"), *rng.integers(1, 5, size=3).tolist()]
+        _assert_mirrored(g, _run_mirrored(env, g, "rest", random_quat(rng), plan, trial))
+    env.close()
+
+
+@pytest.mark.parametrize(("yaw", "states"), [(50.0, 2), (-120.0, 4)])
+def test_twists_and_lower_on_top_end_in_mirrored_states(yaw: float, states: int) -> None:
+    """Held with the target up and the heading off by ``yaw`` deg: a twist each way, then
+    lower, and their mirror images (from 50 deg the first twist reaches the goal)."""
+    env = OrientEnv(OptionSet.hand_coded())
+    g = mirror_symmetry(env.observer, env.option_set)
+    assert g is not None
+    half = np.radians(yaw) / 2
+    quat = np.array([np.cos(half), 0.0, 0.0, np.sin(half)])
+    plan = [SKILLS.index(s) for s in ("rotate_right", "rotate_left", "lower")]
+    runs = _run_mirrored(env, g, "grasp", quat, plan, 3)
+    assert ORIENTATION_STATES[runs[0][0][0] % len(ORIENTATION_STATES)].startswith("top")
+    assert len(runs[0]) == states
+    _assert_mirrored(g, runs)
     env.close()
 
 
@@ -103,7 +128,6 @@ def test_the_training_config_switches_the_symmetry() -> None:
     env = make_orient_env(None, OrientTrainingConfig())
     on = make_orient_agent(env, OrientTrainingConfig())
     off = make_orient_agent(env, OrientTrainingConfig(symmetry=False))
-    assert len(on.symmetries) == 1 and on.symmetries[0].shared.all()
-    assert off.symmetries == ()
+    assert len(on.symmetries) == 1 and off.symmetries == ()
     assert "symmetries" in on.hyperparameters() and "symmetries" not in off.hyperparameters()
     env.close()

@@ -132,3 +132,45 @@ def test_stable_after_and_last_change(changes: list[int], stable: int | None, la
     episodes = OrientEpisodes.from_rows([[1, 8, 0, True, -8.0, c] for c in changes])
     assert episodes.stable_after == stable
     assert episodes.last_change == last
+
+
+class LeftEnd(gym.Env):
+    """States 0..4; every episode starts in 1, where only action 0 (left) can start, and
+    ends there for -1."""
+
+    observation_space = gym.spaces.Discrete(5)
+    action_space = gym.spaces.Discrete(2)
+
+    def reset(self, *, seed: int | None = None, options: Any = None) -> tuple[int, dict]:
+        super().reset(seed=seed)
+        return 1, {"action_mask": np.array([1, 0])}
+
+    def step(self, action: int) -> tuple[int, float, bool, bool, dict]:
+        assert action == 0
+        info = {"success": True, "low_level_steps": 1, "drops": 0, "duration": 1}
+        return 0, -1.0, True, False, {**info, "action_mask": np.array([1, 1])}
+
+
+@pytest.mark.parametrize(("mirrored", "changes"), [(False, 0), (True, 1)])
+def test_greedy_changes_count_the_images_a_symmetric_agent_learns(
+    mirrored: bool, changes: int
+) -> None:
+    """Only state 1 is visited, but with the mirror s -> 4 - s the tries there also set the
+    greedy action of state 3 (from none to the mirror of action 0): that change counts."""
+    from dexgrip.agents.smdp import SMDPDynaQ, Symmetry
+    from dexgrip.training.hierarchical import train_orient
+
+    env = LeftEnd()
+    mirror = Symmetry(states=np.array([4, 3, 2, 1, 0]), actions=np.array([1, 0]))
+    agent = SMDPDynaQ(
+        env.observation_space,
+        env.action_space,
+        alpha=0.5,
+        gamma=1.0,
+        epsilon=0.0,
+        seed=0,
+        symmetries=(mirror,) if mirrored else (),
+    )
+    episodes = train_orient(env, agent, 1, seed=0)
+    assert (agent.greedy_values(3)[1] == -1.0) if mirrored else agent.greedy_values(3).max() < -1e8
+    assert episodes.greedy_changes.tolist() == [changes]

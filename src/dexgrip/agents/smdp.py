@@ -130,20 +130,16 @@ def epsilon_greedy_masked(q: np.ndarray, epsilon: float, rng: np.random.Generato
 class Symmetry:
     """A symmetry of a discrete SMDP: a permutation of the states and one of the actions under
     which every transition keeps its probability, reward and duration,
-    ``P(g(s'), r, tau | g(s), g(a)) = P(s', r, tau | s, a)``, and every action's image can
-    start wherever the action can.
+    ``P(g(s'), r, tau | g(s), g(a)) = P(s', r, tau | s, a)``, and ``g(a)`` can start in
+    ``g(s)`` exactly where ``a`` can start in ``s``.
 
     Attributes:
         states: ``states[s]`` is the image of state ``s`` (a permutation of ``range(n)``).
         actions: ``actions[a]`` is the image of action ``a`` (a permutation).
-        shared: per action, whether its transitions really are symmetric (for example a
-            hand-coded gait and its mirror image, but not a learned table); transitions of the
-            others are not mirrored. It must be the same for an action and its image.
     """
 
     states: np.ndarray
     actions: np.ndarray
-    shared: np.ndarray
 
     def __post_init__(self) -> None:
         for name in ("states", "actions"):
@@ -151,35 +147,20 @@ class Symmetry:
             if perm.ndim != 1 or sorted(perm.tolist()) != list(range(perm.size)):
                 raise ValueError(f"Symmetry.{name} must be a permutation of 0..n-1, got {perm!r}")
             object.__setattr__(self, name, perm.astype(np.int64))
-        shared = np.asarray(self.shared)
-        if shared.shape != self.actions.shape:
-            raise ValueError(
-                f"Symmetry.shared must have one flag per action ({self.actions.size}), "
-                f"got shape {shared.shape}"
-            )
-        shared = shared.astype(bool)
-        if (shared != shared[self.actions]).any():
-            raise ValueError("Symmetry.shared must be the same for an action and its image")
-        object.__setattr__(self, "shared", shared)
 
-    def to_dict(self) -> dict[str, list[Any]]:
+    def to_dict(self) -> dict[str, list[int]]:
         """JSON form (the agent file's hyper-parameters)."""
-        return {
-            "states": self.states.tolist(),
-            "actions": self.actions.tolist(),
-            "shared": self.shared.tolist(),
-        }
+        return {"states": self.states.tolist(), "actions": self.actions.tolist()}
 
     @classmethod
     def coerce(cls, value: Symmetry | Mapping[str, Any]) -> Symmetry:
         """A :class:`Symmetry` from itself or from :meth:`to_dict`'s form."""
         if isinstance(value, Symmetry):
             return value
-        if isinstance(value, Mapping) and set(value) == {"states", "actions", "shared"}:
+        if isinstance(value, Mapping) and set(value) == {"states", "actions"}:
             return cls(**{k: np.asarray(v) for k, v in value.items()})
         raise ValueError(
-            f"a symmetry must be a Symmetry or a dict with states, actions and shared, got "
-            f"{value!r}"
+            f"a symmetry must be a Symmetry or a dict with states and actions, got {value!r}"
         )
 
 
@@ -187,7 +168,7 @@ def _symmetry_group(
     symmetries: Sequence[Symmetry], n_states: int, n_actions: int
 ) -> list[Symmetry]:
     """The identity followed by ``symmetries``; checks sizes and that they form a group."""
-    identity = Symmetry(np.arange(n_states), np.arange(n_actions), np.ones(n_actions, bool))
+    identity = Symmetry(np.arange(n_states), np.arange(n_actions))
     group = [identity, *symmetries]
     for g in symmetries:
         if g.states.size != n_states or g.actions.size != n_actions:
@@ -233,8 +214,8 @@ class SMDPDynaQ(SMDPQLearning):
     tried at least once is valued by its data and never-tried options are ruled out.
 
     ``symmetries`` (:class:`Symmetry`, forming a group with the identity) are known
-    symmetries of the SMDP: each real transition ``(s, o, r, tau, s')`` of a shared option is
-    also a sample of its image ``(g(s), g(o), r, tau, g(s'))``, so the model of an option is
+    symmetries of the SMDP: each real transition ``(s, o, r, tau, s')`` is also a sample of
+    its image ``(g(s), g(o), r, tau, g(s'))``, so the model of an option is
     learned from its own tries and its images' (data augmentation by an MDP homomorphism,
     Ravindran & Barto 2002). A pair that is its own image (``g(s), g(o) = s, o``) gets its
     sample split between ``s'`` and ``g(s')``, weight 1 in all: it is still one sample.
@@ -322,8 +303,7 @@ class SMDPDynaQ(SMDPQLearning):
         """Count one transition (``s2 = n_states``: terminal) and its images."""
         images: dict[tuple[int, int], list[int]] = {}
         for g, states in zip(self._group, self._state_images, strict=True):
-            if g.shared[a]:  # always for the identity
-                images.setdefault((int(states[s]), int(g.actions[a])), []).append(int(states[s2]))
+            images.setdefault((int(states[s]), int(g.actions[a])), []).append(int(states[s2]))
         for (gs, ga), outcomes in images.items():
             weight = 1.0 / len(outcomes)  # one sample per pair, however many g map onto it
             for gs2 in outcomes:
@@ -348,7 +328,7 @@ class SMDPDynaQ(SMDPQLearning):
         # the bonus never makes an option better than free: a loop of options with positive
         # rewards would grow without bound at gamma = 1 (and outrank untried options)
         optimistic = np.minimum(r + self.bonus / np.sqrt(safe), 0.0) if self.bonus else r
-        known = n >= self.known_after
+        known = n >= self.known_after - 1e-9  # image samples may weigh 1/k
         self._planned = self._solve(optimistic, weight, known, self.q_init, self._planned)
         self._exploit = self._solve(r, weight, n > 0, _UNTRIED, self._exploit)
         visited = np.flatnonzero((n > 0).any(axis=1))

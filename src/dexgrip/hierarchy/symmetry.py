@@ -1,24 +1,36 @@
 """The mirror symmetry of the high-level task, for agents that learn a model of it.
 
-The gripper's four fingers sit crosswise and the hand-coded gaits come in mirror pairs, so
-the task looks the same in a mirror whose plane is vertical, contains a finger pair and contains
-the wanted heading (the goal must map onto itself). For the default heading 0 (heading mark
-towards +x) that is the x-z plane (y -> -y):
+The gripper's four fingers sit crosswise, the hand-coded gaits come in mirror pairs, and the
+seat's three pads (one at +x, two at -x, +-y; ``models/festo_seat.xml``) are symmetric about
+the x-z plane. So the task looks the same in the mirror of that plane (y -> -y) if the wanted
+heading lies in it too (0 or 180 deg; the goal must map onto itself):
 
 - quadrants 1 (+y) and 3 (-y) swap, 2 and 4 map to themselves, heights and elevations stay;
 - the heading error changes sign, so ``top_ccw`` and ``top_cw`` swap and ``top_ok`` stays;
 - ``rotate_x_pos`` and ``rotate_x_neg`` swap (each turns the other's quadrant up), so do
   ``rotate_right`` and ``rotate_left``; ``lift``, ``lower`` and the y tilts map to themselves.
 
-For heading 90 or 270 the mirror is the y-z plane (quadrants 2 and 4 and the y tilts swap). For
-other headings there is none. Measured on the default model: every hand-coded gait, started
-from mirrored ball orientations, ends in the mirrored high-level state
-(``tests/hierarchy/test_symmetry.py``). A learned skill's table is not a mirror image of its
-partner's, so its transitions are not shared (``Symmetry.shared``); the state and action
-permutations still hold for the initiation sets.
+The y-z plane is no mirror of the seat, so other headings (90 deg among them) have none.
+Measured on the default model: every hand-coded gait, started from mirrored ball
+orientations, ends in the mirrored high-level state, to 1e-8 deg
+(``tests/hierarchy/test_symmetry.py``). The y-z mirror at heading 90 is not: after random
+tilts from the seat or from a grasp, 3 of 54 states did not map and elevations differed by up
+to 60 deg.
 
-:class:`~dexgrip.agents.smdp.SMDPDynaQ` uses it to count each transition of a hand-coded
-option also as a sample of its mirror image (``[orient] symmetry``, ``docs/results.md``).
+The mirror needs every option to be a hand-coded gait. A learned skill's table maps finger
+levels to actions with no regard for the mirror: from a posture and its mirror image it does
+not play mirrored actions (from the symmetric rest posture it plays the very same ones,
+whatever the ball's orientation). It leaves fingers and ball in a posture the high level
+cannot see and that is not the mirror of the other side's, so every later option of the
+episode behaves differently on the two sides. Measured with the learned ``lift`` of the
+default run (high level trained without the mirror, 60 episodes): ``rotate_right`` from
+``top_ccw`` reached the goal in 9 of 23 tries and ``rotate_left`` from ``top_cw`` in 34 of
+49, where hand-coded options give 61% and 64% (24 seeds). A high level that mirrored its
+samples over the options of a ``--quick`` run (learned ``lift``) failed every training
+episode from 12 to 21. So an option set with any learned option has no symmetry here.
+
+:class:`~dexgrip.agents.smdp.SMDPDynaQ` uses it to count each transition also as a sample of
+its mirror image (``[orient] symmetry``, ``docs/results.md``).
 """
 
 from __future__ import annotations
@@ -34,22 +46,19 @@ from dexgrip.envs.scripted import HandCodedSkill
 from dexgrip.hierarchy.observation import HEIGHT_STATES, ORIENTATION_STATES, HighLevelObserver
 from dexgrip.hierarchy.options import Option, OptionSet
 
-#: (quadrant pair, tilt pair) swapped by the mirror of a heading (mod 180 deg)
-_MIRRORS = {
-    0: (("q1", "q3"), ("rotate_x_pos", "rotate_x_neg")),
-    90: (("q2", "q4"), ("rotate_y_pos", "rotate_y_neg")),
-}
+#: the quadrants and the tilts that the x-z mirror swaps
+_SWAPPED_QUADRANTS = ("q1", "q3")
+_SWAPPED_TILTS = ("rotate_x_pos", "rotate_x_neg")
 
 
 def mirror_symmetry(observer: HighLevelObserver, option_set: OptionSet) -> Symmetry | None:
     """The mirror of the task with this goal and these options, or ``None`` when the wanted
-    heading lies on no mirror plane of the gripper or an option and its image start in
-    different states."""
+    heading lies on no mirror plane of the gripper, or an option is not a hand-coded gait
+    with the same settings as its mirror image's."""
     heading = observer.heading % 180.0
-    key = next((k for k in _MIRRORS if math.isclose(heading, k, abs_tol=1e-9)), None)
-    if key is None:
+    if not (math.isclose(heading, 0.0, abs_tol=1e-9) or math.isclose(heading, 180.0)):
         return None
-    (qa, qb), (ta, tb) = _MIRRORS[key]
+    (qa, qb), (ta, tb) = _SWAPPED_QUADRANTS, _SWAPPED_TILTS
     swap = {qa: qb, qb: qa, "top_ccw": "top_cw", "top_cw": "top_ccw"}
 
     def mirrored(o: str) -> str:  # "q1_low" -> "q3_low", "top_ccw" -> "top_cw"
@@ -66,17 +75,13 @@ def mirror_symmetry(observer: HighLevelObserver, option_set: OptionSet) -> Symme
     names = {ta: tb, tb: ta, "rotate_right": "rotate_left", "rotate_left": "rotate_right"}
     actions = np.array([SKILLS.index(names.get(s, s)) for s in SKILLS])
     options = list(option_set)
-    shared = np.zeros(len(SKILLS), dtype=bool)
     for a, b in enumerate(actions):
-        mine, image = _settings(options[a]), _settings(options[b])
-        if mine["initiation"] != image["initiation"]:
-            return None  # the initiation sets themselves are not mirrored
-        shared[a] = (
-            mine == image
-            and isinstance(options[a].policy, HandCodedSkill)
-            and isinstance(options[b].policy, HandCodedSkill)
-        )
-    return Symmetry(states=states, actions=actions, shared=shared)
+        if not (
+            isinstance(options[a].policy, HandCodedSkill)
+            and _settings(options[a]) == _settings(options[b])
+        ):
+            return None
+    return Symmetry(states=states, actions=actions)
 
 
 def _settings(option: Option) -> dict[str, object]:

@@ -64,7 +64,8 @@ class OrientEpisodes:
     @property
     def stable_after(self) -> int | None:
         """Episodes until the greedy policy first held for :attr:`STABLE_WINDOW` episodes in a
-        row (no change of its action in any state the agent visited); ``None`` when it never
+        row (no change of its action in any state the agent visited, nor in their images
+        under the agent's symmetries, which learn from the same tries); ``None`` when it never
         did (also when there were fewer episodes than that). A late flip between two near-equal
         options does not reset it; see :attr:`last_change` for the last change of all."""
         changed = self.greedy_changes > 0
@@ -194,6 +195,8 @@ def _loop(
             new = _greedy_policy(agent, n_states)
             seen = np.zeros(n_states, dtype=bool)
             seen[list(visited)] = True
+            for g in getattr(agent, "symmetries", ()):  # their images learned from the visits
+                seen[g.states[list(visited)]] = True
             changes = int(np.count_nonzero((new != policy) & seen))
             policy = new
         rows.append(
@@ -314,9 +317,10 @@ class OrientTrainingConfig:
             options' rewards when choosing what to try (0 = none). 10 (in low-level steps):
             an option a few tries made look worse by up to that much is tried again, so an
             unlucky first try (a twist that wobbled the target off the top) is not final.
-        symmetry: SMDPDynaQ only: count each transition of a hand-coded option also as a
-            sample of its mirror image (:func:`dexgrip.hierarchy.symmetry.mirror_symmetry`;
-            the gripper and its gaits are mirror symmetric). Over 24 seeds of hand-coded
+        symmetry: SMDPDynaQ only: when every option is a hand-coded gait, count each
+            transition also as a sample of its mirror image
+            (:func:`dexgrip.hierarchy.symmetry.mirror_symmetry`; the gripper and its gaits
+            are mirror symmetric, a learned option is not). Over 24 seeds of hand-coded
             options: robust after a median of 11 episodes instead of 16, stable after 12.5
             instead of 17.5 (docs/results.md).
         margin: hysteresis (deg) of the on-top and heading-ok states (``OrientEnv``).
