@@ -166,6 +166,29 @@ def test_resume_refuses_another_config_and_foreign_folders(tmp_path: Path) -> No
         run_pipeline(tmp_path / "x", resume=True, quiet=True)
 
 
+def test_resume_refuses_a_run_started_with_other_defaults(tmp_path: Path) -> None:
+    """A run folder from a version with other defaults (here: before ``orient.symmetry``
+    existed, and with another default bonus) is not resumed with today's."""
+    from dexgrip.training.pipeline import changed_defaults
+
+    cfg = resolve({"run": {"skills": "hand-coded"}, "orient": {"episodes": 2, "eval_episodes": 1}})
+    run = tmp_path / "r"
+    summary = run_pipeline(run, cfg, quiet=True, plots=False)
+    assert summary["mirror_symmetry"]  # hand-coded options: the mirror applies
+    assert changed_defaults(run, load_run_config(run)) == []
+    data = json.loads((run / "config.json").read_text())
+    del data["resolved"]["orient"]["symmetry"]
+    data["resolved"]["orient"]["bonus"] = 0.0
+    del data["layer"]["orient"]["symmetry"]
+    del data["layer"]["orient"]["bonus"]
+    (run / "config.json").write_text(json.dumps(data))
+    before = {p: p.read_bytes() for p in run.rglob("*") if p.is_file()}
+    assert changed_defaults(run, load_run_config(run)) == ["orient.bonus", "orient.symmetry"]
+    with pytest.raises(RunFolderError, match=r"other defaults \(orient.bonus, orient.symmetry"):
+        run_pipeline(run, resume=True, quiet=True)
+    assert {p: p.read_bytes() for p in run.rglob("*") if p.is_file()} == before
+
+
 def _crash_after_checkpoint(
     n: int, out: Path, cfg: object, monkeypatch: pytest.MonkeyPatch
 ) -> None:

@@ -31,6 +31,7 @@ resumes of learned skills).
 from __future__ import annotations
 
 import copy
+import json
 import multiprocessing
 import os
 import sys
@@ -64,6 +65,7 @@ __all__ = [
     "EVAL_SEED_OFFSET",
     "ORIENT_COLUMNS",
     "SKILL_COLUMNS",
+    "changed_defaults",
     "load_run_config",
     "run_pipeline",
     "summary_table",
@@ -105,6 +107,29 @@ def load_run_config(path: str | os.PathLike[str]) -> PipelineConfig:
         return resolve(data["layer"], source=str(Path(path) / "config.json"))
     except ConfigError as exc:
         raise RunFolderError(str(exc)) from exc
+
+
+def changed_defaults(path: str | os.PathLike[str], cfg: PipelineConfig) -> list[str]:
+    """Keys (``"orient.symmetry"``) whose value in ``cfg``, resolved today, differs from what
+    the run in ``path`` resolved when it started (its ``config.json``): defaults that changed
+    since, or keys that did not exist then. Empty for a folder without a resolved config."""
+    data = read_json(Path(path) / "config.json", "run config")
+    stored = data.get("resolved") if isinstance(data, dict) else None
+    if not isinstance(stored, dict):
+        return []
+    today = json.loads(json.dumps(cfg.to_dict()))  # the form config.json has
+    return sorted(_differences(stored, today))
+
+
+def _differences(a: Mapping[str, Any], b: Mapping[str, Any], prefix: str = "") -> list[str]:
+    out: list[str] = []
+    for key in sorted(set(a) | set(b)):
+        x, y = a.get(key), b.get(key)
+        if isinstance(x, Mapping) and isinstance(y, Mapping):
+            out += _differences(x, y, f"{prefix}{key}.")
+        elif key not in a or key not in b or x != y:
+            out.append(f"{prefix}{key}")
+    return out
 
 
 # --- skills ----------------------------------------------------------------------------------
@@ -677,6 +702,17 @@ def run_pipeline(
                 f"{folder.path} was made with another config; resume without config flags or "
                 "start a new run with another --out"
             )
+        changed = changed_defaults(folder.path, stored)
+        if changed:
+            shown = ", ".join(changed[:4]) + (
+                f" and {len(changed) - 4} more" if changed[4:] else ""
+            )
+            raise RunFolderError(
+                f"{folder.path} was started by a dexgrip with other defaults ({shown} differ "
+                "today), so a resumed run would mix two configs; finish it with the version "
+                f"that started it, or start anew: dexgrip run --config {folder.path}/config.toml "
+                "--out NEW_FOLDER"
+            )
         cfg = stored
         meta = folder.check()
         spent = float(meta.get("wall_seconds", 0.0))
@@ -744,6 +780,7 @@ def run_pipeline(
         "train": train.summary(),
         "skills_source": cfg.skills,
         "options": {o.skill: o.source for o in options},
+        "mirror_symmetry": bool(getattr(agent, "symmetries", ())),  # orient.symmetry applied
         "skills": _skill_summary(skill_records),
         "timing": {
             "skills_wall_seconds": float(phase_timing.get("skills_phase_seconds", 0.0)),
