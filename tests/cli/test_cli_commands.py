@@ -71,9 +71,18 @@ def test_evaluate_run_folder(run_dir: Path, tmp_path: Path) -> None:
     assert json.loads(out.read_text())["episodes"] == 1
 
 
-def test_evaluate_hand_coded_skill(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["evaluate", "--skill", "rotate_right", "--episodes", "1"]) == 0
+def test_evaluate_hand_coded_skill(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The gait from the starts the pipeline's skill trains on (task starts for a twist),
+    unless --task-prob says otherwise; the starts are in the summary."""
+    out = tmp_path / "gait.json"
+    assert main(["evaluate", "--skill", "rotate_right", "--episodes", "1", "--json", str(out)]) == 0
     assert "progress_per_action" in capsys.readouterr().out
+    summary = json.loads(out.read_text())
+    assert (summary["task_prob"], summary["max_steps"]) == (0.5, 40)
+    argv = ["evaluate", "--skill", "lift", "--episodes", "1", "--task-prob", "0.25"]
+    assert main([*argv, "--json", str(out)]) == 0
+    summary = json.loads(out.read_text())
+    assert (summary["task_prob"], summary["max_steps"]) == (0.25, 25)
 
 
 def test_plot(run_dir: Path, tmp_path: Path) -> None:
@@ -105,7 +114,10 @@ def test_train_skill(tmp_path: Path, run_dir: Path, cli_error: Callable[[list[st
     assert rec["episodes"] == 2 and rec["config"]["demo_episodes"] == 0
     assert (out / "rotate_left.npz").is_file() and (out / "rotate_left.csv").is_file()
     agent = str(out / "rotate_left.npz")
-    assert main(["evaluate", "--skill", "rotate_left", "--agent", agent, "--episodes", "1"]) == 0
+    summary = tmp_path / "skill.json"
+    argv = ["evaluate", "--skill", "rotate_left", "--agent", agent, "--episodes", "1"]
+    assert main([*argv, "--json", str(summary)]) == 0
+    assert json.loads(summary.read_text())["max_steps"] == 5  # its own training starts
     line = cli_error(["evaluate", "--skill", "lift", "--agent", agent, "--episodes", "1"])
     assert "trained for skill 'rotate_left'" in line and "--skill rotate_left" in line
     high_level = str(run_dir / "orient_agent.npz")

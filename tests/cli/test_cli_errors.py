@@ -67,6 +67,7 @@ def test_bad_config_files(
         (["evaluate", "/nonexistent/run"], "not found"),
         (["evaluate", "--options", "/nonexistent"], "both --options DIR and --agent"),
         (["render", "--skill", "lift", "--out", "x.avi"], ".mp4 or .gif"),
+        (["evaluate", "--skill", "lift", "--task-prob", "nan"], "not a probability in [0, 1]"),
         (["plot", "/nonexistent"], "not found"),
         (["sweep"], "--skill NAME or --orient"),
         (["sweep", "--skill", "lift", "--grid", "alpah=0.1"], "skill.alpah"),

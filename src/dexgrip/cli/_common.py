@@ -191,6 +191,22 @@ def set_mujoco_gl() -> None:
     os.environ.setdefault("MUJOCO_GL", "egl")
 
 
+def skill_record(agent: Path) -> tuple[Path, dict[str, Any]] | None:
+    """``(file, record)`` of a saved skill agent's training record: ``SKILL.json`` beside a
+    run's ``skills/SKILL.npz``, or ``config.json`` in a ``train-skill`` folder (with its
+    ``skill`` and training ``config``); ``None`` if neither reads."""
+    import json
+
+    for meta in (agent.with_suffix(".json"), agent.parent / "config.json"):
+        try:
+            record = json.loads(meta.read_text(encoding="utf-8"))
+            str(record["skill"]), str(record["config"]["observation"])
+        except (OSError, ValueError, KeyError, TypeError):
+            continue
+        return meta, record
+    return None
+
+
 def load_skill_policy(agent: Path | None, skill: str) -> tuple[Any, str]:
     """``(policy, observation mode)``: the hand-coded gait, or a saved skill agent.
 
@@ -203,8 +219,6 @@ def load_skill_policy(agent: Path | None, skill: str) -> tuple[Any, str]:
         from dexgrip.envs.scripted import HandCodedSkill
 
         return HandCodedSkill(skill), "measured"
-    import json
-
     from dexgrip.agents import load_agent
     from dexgrip.hierarchy.options import SKILL_ACTION_SPACE, skill_observation_mode
 
@@ -216,16 +230,10 @@ def load_skill_policy(agent: Path | None, skill: str) -> tuple[Any, str]:
             f"{agent} is not a skill agent (it acts on {policy.observation_space} with "
             f"{policy.action_space}); give a skill's .npz (train-skill, or a run's skills/)"
         )
-    mode, trained_for = "", ""
-    # SKILL.json beside a run's skills/SKILL.npz; config.json in a train-skill folder
-    for meta in (agent.with_suffix(".json"), agent.parent / "config.json"):
-        try:
-            record = json.loads(meta.read_text(encoding="utf-8"))
-            trained_for = str(record["skill"])
-            mode = str(record["config"]["observation"])
-            break
-        except (OSError, ValueError, KeyError, TypeError):
-            mode, trained_for = "", ""
+    found = skill_record(agent)
+    meta, record = found if found is not None else (agent, None)
+    trained_for = str(record["skill"]) if record else ""
+    mode = str(record["config"]["observation"]) if record else ""
     if trained_for and trained_for != skill:
         raise CliError(
             f"{agent} was trained for skill {trained_for!r} ({meta.name}), not {skill!r}; "

@@ -12,7 +12,8 @@ EPILOG = """examples:
   dexgrip evaluate runs/20260101-120000 --episodes 200
   dexgrip evaluate --options runs/x/options --agent runs/x/orient_agent.npz --json eval.json
   dexgrip evaluate --skill rotate_right --agent runs/x/skills/rotate_right.npz
-  dexgrip evaluate --skill lift                      # the hand-coded gait
+  dexgrip evaluate --skill rotate_right              # the hand-coded gait, same starts
+  dexgrip evaluate --skill rotate_right --task-prob 0  # no task starts
 """
 
 
@@ -32,6 +33,12 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--episodes", type=positive_int, default=200, help="episodes (default 200)")
     p.add_argument("--seed", type=int, default=12345, help="seed of the starts")
     p.add_argument("--start", choices=("rest", "grasp", "mixed"), default=None, help="start")
+    p.add_argument(
+        "--task-prob",
+        type=_probability,
+        default=None,
+        help="--skill: share of task starts (default: as the skill was trained)",
+    )
     p.add_argument("--json", type=Path, default=None, help="write the summary to this file")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_evaluate)
@@ -125,16 +132,41 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _probability(text: str) -> float:
+    value = float(text)
+    if not 0.0 <= value <= 1.0:  # also NaN
+        raise argparse.ArgumentTypeError(f"{text!r} is not a probability in [0, 1]")
+    return value
+
+
 def _evaluate_skill(args: argparse.Namespace) -> dict:
-    from dexgrip.cli._common import load_skill_policy
-    from dexgrip.training.skills import evaluate_skill
+    """One skill from the starts it was trained on: a saved agent's own (its training record),
+    the hand-coded gait the ones the pipeline's skill of that name trains on, so the two
+    compare on the same starts; ``--task-prob`` overrides the share of task starts."""
+    from dexgrip.cli._common import load_skill_policy, skill_record
+    from dexgrip.training.skills import (
+        SkillTrainingConfig,
+        default_config,
+        evaluate_skill,
+        evaluation_starts,
+    )
 
     if args.run is not None or args.options is not None:
         raise CliError("--skill evaluates one skill: give --agent FILE (or nothing: hand-coded)")
     policy, mode = load_skill_policy(args.agent, args.skill)
-    m = evaluate_skill(args.skill, policy, args.episodes, seed=args.seed, observation=mode)
+    config = default_config(args.skill)
+    found = None if args.agent is None else skill_record(args.agent)
+    if found is not None:
+        try:
+            config = SkillTrainingConfig.from_dict(found[1]["config"])
+        except (TypeError, ValueError) as exc:
+            raise CliError(f"{found[0]}: its training config does not read ({exc})") from exc
+    starts = {**evaluation_starts(config), "observation": mode}
+    if args.task_prob is not None:
+        starts["task_prob"] = args.task_prob
+    m = evaluate_skill(args.skill, policy, args.episodes, seed=args.seed, **starts)
     source = "hand_coded" if args.agent is None else str(args.agent)
-    return {"source": source, "observation": mode, **m.to_dict()}
+    return {"source": source, **starts, **m.to_dict()}
 
 
 def _evaluate_orient(args: argparse.Namespace) -> dict:
