@@ -46,9 +46,14 @@ from dexgrip.envs.scripted import HandCodedSkill
 from dexgrip.hierarchy.observation import HEIGHT_STATES, ORIENTATION_STATES, HighLevelObserver
 from dexgrip.hierarchy.options import Option, OptionSet
 
-#: the quadrants and the tilts that the x-z mirror swaps
-_SWAPPED_QUADRANTS = ("q1", "q3")
-_SWAPPED_TILTS = ("rotate_x_pos", "rotate_x_neg")
+#: what the x-z mirror swaps: quadrant prefixes and on-top states; options
+_SWAPPED_ORIENTATIONS = {"q1": "q3", "q3": "q1", "top_ccw": "top_cw", "top_cw": "top_ccw"}
+_SWAPPED_OPTIONS = {
+    "rotate_x_pos": "rotate_x_neg",
+    "rotate_x_neg": "rotate_x_pos",
+    "rotate_right": "rotate_left",
+    "rotate_left": "rotate_right",
+}
 
 
 def mirror_symmetry(observer: HighLevelObserver, option_set: OptionSet) -> Symmetry | None:
@@ -58,8 +63,7 @@ def mirror_symmetry(observer: HighLevelObserver, option_set: OptionSet) -> Symme
     heading = observer.heading % 180.0
     if not (math.isclose(heading, 0.0, abs_tol=1e-9) or math.isclose(heading, 180.0)):
         return None
-    (qa, qb), (ta, tb) = _SWAPPED_QUADRANTS, _SWAPPED_TILTS
-    swap = {qa: qb, qb: qa, "top_ccw": "top_cw", "top_cw": "top_ccw"}
+    swap = _SWAPPED_ORIENTATIONS
 
     def mirrored(o: str) -> str:  # "q1_low" -> "q3_low", "top_ccw" -> "top_cw"
         return swap.get(o) or swap.get(o[:2], o[:2]) + o[2:]
@@ -72,8 +76,7 @@ def mirror_symmetry(observer: HighLevelObserver, option_set: OptionSet) -> Symme
             for o in ORIENTATION_STATES
         ]
     )
-    names = {ta: tb, tb: ta, "rotate_right": "rotate_left", "rotate_left": "rotate_right"}
-    actions = np.array([SKILLS.index(names.get(s, s)) for s in SKILLS])
+    actions = np.array([SKILLS.index(_SWAPPED_OPTIONS.get(s, s)) for s in SKILLS])
     options = list(option_set)
     for a, b in enumerate(actions):
         if not (
