@@ -118,6 +118,11 @@ def test_train_skill(tmp_path: Path, run_dir: Path, cli_error: Callable[[list[st
     argv = ["evaluate", "--skill", "rotate_left", "--agent", agent, "--episodes", "1"]
     assert main([*argv, "--json", str(summary)]) == 0
     assert json.loads(summary.read_text())["max_steps"] == 5  # its own training starts
+    record = json.loads((out / "config.json").read_text())
+    record["config"]["a_key_of_another_version"] = 1  # only the start settings are read
+    (out / "config.json").write_text(json.dumps(record))
+    assert main([*argv, "--json", str(summary)]) == 0
+    assert json.loads(summary.read_text())["starts_from"] == "record"
     line = cli_error(["evaluate", "--skill", "lift", "--agent", agent, "--episodes", "1"])
     assert "trained for skill 'rotate_left'" in line and "--skill rotate_left" in line
     high_level = str(run_dir / "orient_agent.npz")

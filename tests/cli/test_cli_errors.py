@@ -68,6 +68,7 @@ def test_bad_config_files(
         (["evaluate", "--options", "/nonexistent"], "both --options DIR and --agent"),
         (["render", "--skill", "lift", "--out", "x.avi"], ".mp4 or .gif"),
         (["evaluate", "--skill", "lift", "--task-prob", "nan"], "not a probability in [0, 1]"),
+        (["evaluate", "runs/x", "--task-prob", "0.5"], "give --skill SKILL"),
         (["plot", "/nonexistent"], "not found"),
         (["sweep"], "--skill NAME or --orient"),
         (["sweep", "--skill", "lift", "--grid", "alpah=0.1"], "skill.alpah"),

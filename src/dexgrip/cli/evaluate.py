@@ -35,7 +35,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--start", choices=("rest", "grasp", "mixed"), default=None, help="start")
     p.add_argument(
         "--task-prob",
-        type=_probability,
+        type=probability,
         default=None,
         help="--skill: share of task starts (default: as the skill was trained)",
     )
@@ -120,6 +120,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
     if args.skill is not None:
         summary = _evaluate_skill(args)
+    elif args.task_prob is not None:
+        raise CliError("--task-prob sets the starts of one --skill; give --skill SKILL")
     else:
         summary = _evaluate_orient(args)
     for k, v in summary.items():
@@ -132,7 +134,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _probability(text: str) -> float:
+def probability(text: str) -> float:
+    """A number in [0, 1] (argparse type)."""
     value = float(text)
     if not 0.0 <= value <= 1.0:  # also NaN
         raise argparse.ArgumentTypeError(f"{text!r} is not a probability in [0, 1]")
@@ -142,14 +145,15 @@ def _probability(text: str) -> float:
 def _evaluate_skill(args: argparse.Namespace) -> dict:
     """One skill from the starts it was trained on: a saved agent's own (its training record),
     the hand-coded gait the ones the pipeline's skill of that name trains on, so the two
-    compare on the same starts; ``--task-prob`` overrides the share of task starts."""
+    compare on the same starts; ``--task-prob`` overrides the share of task starts.
+
+    Only the record's start settings are read (``max_steps``, ``task_prob``,
+    ``task_options``), so a record from another version with other keys still works; an
+    agent without a record (a copy in an options folder) gets the pipeline's defaults."""
+    from dataclasses import replace
+
     from dexgrip.cli._common import load_skill_policy, skill_record
-    from dexgrip.training.skills import (
-        SkillTrainingConfig,
-        default_config,
-        evaluate_skill,
-        evaluation_starts,
-    )
+    from dexgrip.training.skills import default_config, evaluate_skill, evaluation_starts
 
     if args.run is not None or args.options is not None:
         raise CliError("--skill evaluates one skill: give --agent FILE (or nothing: hand-coded)")
@@ -157,16 +161,23 @@ def _evaluate_skill(args: argparse.Namespace) -> dict:
     config = default_config(args.skill)
     found = None if args.agent is None else skill_record(args.agent)
     if found is not None:
+        trained = found[1]["config"]
+        keys = ("max_steps", "task_prob", "task_options")
         try:
-            config = SkillTrainingConfig.from_dict(found[1]["config"])
+            config = replace(config, **{k: trained[k] for k in keys if k in trained})
         except (TypeError, ValueError) as exc:
-            raise CliError(f"{found[0]}: its training config does not read ({exc})") from exc
+            raise CliError(f"{found[0]}: its start settings do not read ({exc})") from exc
     starts = {**evaluation_starts(config), "observation": mode}
     if args.task_prob is not None:
         starts["task_prob"] = args.task_prob
     m = evaluate_skill(args.skill, policy, args.episodes, seed=args.seed, **starts)
     source = "hand_coded" if args.agent is None else str(args.agent)
-    return {"source": source, **starts, **m.to_dict()}
+    return {
+        "source": source,
+        "starts_from": "record" if found else "defaults",
+        **starts,
+        **m.to_dict(),
+    }
 
 
 def _evaluate_orient(args: argparse.Namespace) -> dict:
