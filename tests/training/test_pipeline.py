@@ -184,7 +184,9 @@ def test_resume_refuses_a_run_started_with_other_defaults(tmp_path: Path) -> Non
     (run / "config.json").write_text(json.dumps(data))
     before = {p: p.read_bytes() for p in run.rglob("*") if p.is_file()}
     assert changed_defaults(run, load_run_config(run)) == ["orient.bonus", "orient.symmetry"]
-    with pytest.raises(RunFolderError, match=r"other defaults \(orient.bonus, orient.symmetry"):
+    with pytest.raises(
+        RunFolderError, match=r"other defaults \(today orient.bonus, orient.symmetry resolve"
+    ):
         run_pipeline(run, resume=True, quiet=True)
     assert {p: p.read_bytes() for p in run.rglob("*") if p.is_file()} == before
 

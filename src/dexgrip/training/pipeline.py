@@ -43,6 +43,7 @@ from typing import Any
 
 import numpy as np
 
+from dexgrip._atomic import jsonable
 from dexgrip.constants import SKILLS
 from dexgrip.training.config import ConfigError, PipelineConfig, dump_toml, resolve
 from dexgrip.training.hierarchical import OrientEpisodes, robust_after
@@ -112,12 +113,16 @@ def load_run_config(path: str | os.PathLike[str]) -> PipelineConfig:
 def changed_defaults(path: str | os.PathLike[str], cfg: PipelineConfig) -> list[str]:
     """Keys (``"orient.symmetry"``) whose value in ``cfg``, resolved today, differs from what
     the run in ``path`` resolved when it started (its ``config.json``): defaults that changed
-    since, or keys that did not exist then. Empty for a folder without a resolved config."""
+    since, or keys that did not exist then. Empty for a folder without a resolved config.
+
+    ``config.json`` holds the run, orient and per-skill training settings and the
+    ``[option]`` overrides; the option settings a hand-coded gait brings (its quantum, its
+    initiation set) are not recorded, so their changes are not seen here."""
     data = read_json(Path(path) / "config.json", "run config")
     stored = data.get("resolved") if isinstance(data, dict) else None
     if not isinstance(stored, dict):
         return []
-    today = json.loads(json.dumps(cfg.to_dict()))  # the form config.json has
+    today = json.loads(json.dumps(jsonable(cfg.to_dict())))  # as atomic_write_json wrote it
     return sorted(_differences(stored, today))
 
 
@@ -708,10 +713,10 @@ def run_pipeline(
                 f" and {len(changed) - 4} more" if changed[4:] else ""
             )
             raise RunFolderError(
-                f"{folder.path} was started by a dexgrip with other defaults ({shown} differ "
-                "today), so a resumed run would mix two configs; finish it with the version "
-                f"that started it, or start anew: dexgrip run --config {folder.path}/config.toml "
-                "--out NEW_FOLDER"
+                f"{folder.path} was started by a dexgrip with other defaults (today {shown} "
+                "resolve differently), so a resumed run would mix two configs; finish it with "
+                "the version that started it, or start anew: dexgrip run --config "
+                f"{folder.path}/config.toml --out NEW_FOLDER"
             )
         cfg = stored
         meta = folder.check()
