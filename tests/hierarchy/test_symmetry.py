@@ -101,11 +101,16 @@ def test_tilts_from_mirrored_orientations_end_in_mirrored_states(seed: int) -> N
     env.close()
 
 
-@pytest.mark.parametrize(("yaw", "states"), [(50.0, 2), (-120.0, 4)])
-def test_twists_and_lower_on_top_end_in_mirrored_states(yaw: float, states: int) -> None:
+@pytest.mark.parametrize(
+    ("heading", "yaw", "states"), [(0.0, 50.0, 2), (0.0, -120.0, 4), (180.0, 60.0, 4)]
+)
+def test_twists_and_lower_on_top_end_in_mirrored_states(
+    heading: float, yaw: float, states: int
+) -> None:
     """Held with the target up and the heading off by ``yaw`` deg: a twist each way, then
-    lower, and their mirror images (from 50 deg the first twist reaches the goal)."""
-    env = OrientEnv(OptionSet.hand_coded())
+    lower, and their mirror images (from 50 deg the first twist reaches the goal). The
+    wanted heading 180 lies in the same mirror plane."""
+    env = OrientEnv(OptionSet.hand_coded(), heading=heading)
     g = mirror_symmetry(env.observer, env.option_set)
     assert g is not None
     half = np.radians(yaw) / 2
@@ -118,7 +123,7 @@ def test_twists_and_lower_on_top_end_in_mirrored_states(yaw: float, states: int)
     env.close()
 
 
-def test_the_training_config_switches_the_symmetry() -> None:
+def test_the_training_config_switches_the_symmetry(make_agent_options) -> None:
     from dexgrip.training.hierarchical import (
         OrientTrainingConfig,
         make_orient_agent,
@@ -129,5 +134,10 @@ def test_the_training_config_switches_the_symmetry() -> None:
     on = make_orient_agent(env, OrientTrainingConfig())
     off = make_orient_agent(env, OrientTrainingConfig(symmetry=False))
     assert len(on.symmetries) == 1 and off.symmetries == ()
+    options = list(OptionSet.hand_coded())
+    options[0] = make_agent_options()[0]  # a learned lift
+    learned = make_orient_env(OptionSet(options), OrientTrainingConfig())
+    assert make_orient_agent(learned, OrientTrainingConfig()).symmetries == ()
+    learned.close()
     assert "symmetries" in on.hyperparameters() and "symmetries" not in off.hyperparameters()
     env.close()

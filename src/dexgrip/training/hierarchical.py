@@ -26,7 +26,7 @@ class OrientEpisodes:
     drops: np.ndarray
     success: np.ndarray
     returns: np.ndarray
-    greedy_changes: np.ndarray  # states visited in the episode whose greedy action it changed
+    greedy_changes: np.ndarray  # states visited (or their images) whose greedy action changed
 
     def __len__(self) -> int:
         return int(self.success.size)
