@@ -57,6 +57,7 @@ def test_bad_config_files(
     [
         (["run", "--config", "/nonexistent/c.toml"], "not found"),
         (["run", "--set", "orient.gamma=1.5"], "gamma"),
+        (["run", "--set", "orient.q_init=inf"], "q_init=inf must be a finite number"),
         (["run", "--set", "orient.quadrant_margin=50"], "quadrant_margin=50 must be in [0, 45)"),
         (["run", "--set", "orient.bonus=-2"], "bonus=-2"),
         (["run", "--set", "alpha=0.1"], "TABLE.KEY=VALUE"),

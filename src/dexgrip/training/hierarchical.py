@@ -377,6 +377,8 @@ class OrientTrainingConfig:
             value = getattr(self, name)
             if not (0.0 <= value <= 1.0):
                 raise ValueError(f"{name}={value!r} must be in [0, 1]")
+        if not math.isfinite(self.q_init):  # config.json could not store it
+            raise ValueError(f"q_init={self.q_init!r} must be a finite number")
 
 
 def make_orient_agent(env: Any, config: OrientTrainingConfig) -> Any:
