@@ -194,9 +194,10 @@ def _loop(
         if learn:
             new = _greedy_policy(agent, n_states)
             seen = np.zeros(n_states, dtype=bool)
-            seen[list(visited)] = True
+            states = np.fromiter(visited, dtype=np.int64)
+            seen[states] = True
             for g in getattr(agent, "symmetries", ()):  # their images learned from the visits
-                seen[g.states[list(visited)]] = True
+                seen[g.states[states]] = True
             changes = int(np.count_nonzero((new != policy) & seen))
             policy = new
         rows.append(
