@@ -6,10 +6,14 @@ import hashlib
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import dexgrip
 from dexgrip.agents import SarsaLambda
+from dexgrip.constants import actor_index
+from dexgrip.envs.actions import ActionMapping, action_to_pair
+from dexgrip.envs.levels import N_LEVELS
 from dexgrip.envs.scripted import SCRIPTS
 from dexgrip.hierarchy.options import (
     SKILL_ACTION_SPACE,
@@ -17,6 +21,7 @@ from dexgrip.hierarchy.options import (
     OptionSet,
     OptionSetError,
     hand_coded_option,
+    homing_action,
 )
 
 
@@ -72,10 +77,56 @@ def test_settings_and_both_observation_survive_a_round_trip(tmp_path: Path) -> N
         SKILL_BOTH_OBSERVATION_SPACE, SKILL_ACTION_SPACE, alpha=0.1, gamma=0.9, epsilon=0.1
     )
     options = [hand_coded_option(s, quantum=2, max_steps=20) for s in dexgrip.SKILLS]
-    options[5] = Option("rotate_right", agent, observation="both", stop_at_home=True, quantum=2)
-    loaded = OptionSet.load(OptionSet(options).save(tmp_path / "opts"))
+    options[5] = Option(
+        "rotate_right", agent, observation="both", stop_at_home=True, quantum=2, home_at_end=True
+    )
+    saved = OptionSet(options).save(tmp_path / "opts")
+    loaded = OptionSet.load(saved)
     assert loaded[5].observation == "both" and loaded[5].stop_at_home and loaded[5].quantum == 2
+    assert loaded[5].home_at_end and not loaded[4].home_at_end
     assert loaded[1].quantum == 2 and loaded[1].max_steps == 20
+    # a manifest written before home_at_end existed loads with it off (as it then ran)
+    manifest = json.loads((saved / "manifest.json").read_text())
+    for entry in manifest["options"]:
+        del entry["home_at_end"]
+    (saved / "manifest.json").write_text(json.dumps(manifest))
+    assert not any(o.home_at_end for o in OptionSet.load(saved))
+
+
+def _levels(**off: tuple[int, int]) -> np.ndarray:
+    """Grasp-like levels (2, 3, 3 per finger) with ``actor=(finger, change)`` offsets."""
+    levels = np.tile([2, 3, 3], 4)
+    for name, (finger, change) in off.items():
+        levels[actor_index(finger, name.rstrip("_0123456789"))] += change
+    return levels
+
+
+def test_homing_restores_the_grip_first_and_reaches_the_grasp_levels() -> None:
+    home = _levels()
+    deltas = ActionMapping("shift", "twist").deltas  # the x tilts' mapping
+    assert homing_action(home, home, deltas) is None  # at home: nothing to do
+    # pair 1 (fingers 1, 3) stretched and shifted, pair 2 (fingers 2, 4) swung forward
+    levels = _levels(
+        bend=(1, -1),
+        bend_3=(3, -1),
+        lateral=(1, 1),
+        lateral_3=(3, -1),
+        swing=(2, 1),
+        swing_4=(4, 1),
+    )
+    first = homing_action(levels, home, deltas)
+    assert action_to_pair(first) == (5, 4)  # bend pair 1 back (grip first), swing pair 2 back
+    steps = 0
+    while (action := homing_action(levels, home, deltas)) is not None:
+        levels = np.clip(levels + deltas[action], 0, N_LEVELS - 1)
+        steps += 1
+    assert steps == 2 and (levels == home).all()
+    # a level no action of this mapping can undo (one lateral of a twist pair): as close as it gets
+    twist = ActionMapping("twist", "twist").deltas
+    odd = _levels(lateral=(1, 1), lateral_3=(3, 1), bend=(2, 1), bend_4=(4, 0))
+    while (action := homing_action(odd, home, twist)) is not None:
+        odd = np.clip(odd + twist[action], 0, N_LEVELS - 1)
+    assert np.abs(odd - home).sum() == 1 and odd[actor_index(2, "bend")] == 4
 
 
 def test_saving_a_loaded_set_keeps_files_byte_identical(tmp_path: Path, make_agent_options) -> None:

@@ -177,3 +177,38 @@ def test_bad_arguments() -> None:
     with pytest.raises(TypeError, match="OptionSet"):
         OrientEnv(options=42)
     assert dexgrip.SKILLS[0] == "lift"
+
+
+class _StrayPolicy:
+    """Shifts pair 1 right and swings pair 2 forward, then pauses (as the default run's
+    learned lift did once in 200 tasks): it never comes back to the grasp levels itself."""
+
+    def reset(self) -> None:
+        self.steps = 0
+
+    def act(self, obs: object, greedy: bool = True) -> int:
+        from dexgrip.envs.actions import pair_to_action
+
+        self.steps += 1
+        return pair_to_action(2, 3) if self.steps == 1 else pair_to_action(7, 7)
+
+
+@pytest.mark.parametrize("home_at_end", [False, True])
+def test_an_option_ending_off_the_grasp_levels_steps_back_when_told(home_at_end: bool) -> None:
+    from dexgrip.hierarchy import Option
+
+    options = list(OptionSet.hand_coded())
+    x_pos = dexgrip.SKILLS.index("rotate_x_pos")
+    options[x_pos] = Option(
+        "rotate_x_pos", _StrayPolicy(), max_steps=6, home_at_end=home_at_end, source="agent"
+    )
+    env = OrientEnv(OptionSet(options), start="grasp")
+    turned = (np.cos(np.pi / 4), 0.0, 0.0, np.sin(np.pi / 4))  # on top, heading 90 deg off
+    env.reset(seed=0, options={"ball_quat": turned})
+    _, _, _, _, info = env.step(x_pos)
+    _, after = env.skill_envs[dexgrip.SKILLS.index("rotate_y_pos")].continue_episode()
+    at_home = bool((after["levels"] == env.home_levels).all())
+    assert at_home == home_at_end
+    assert info["duration"] == 6 + home_at_end  # one homing step undoes both moves
+    assert info["drops"] == 0 and info["high_level_state"][1] == "top_ccw"  # no state change
+    env.close()

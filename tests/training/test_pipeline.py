@@ -133,6 +133,10 @@ def test_learned_skills_are_checkpointed_per_skill(tmp_path: Path) -> None:
     for name in ("config.toml", "config.json", "summary.json", "options/manifest.json"):
         assert (a / name).is_file(), name
     assert load_run_config(a) == cfg
+    frozen = json.loads((a / "options" / "manifest.json").read_text())["options"]
+    learned = [o for o in frozen if o["source"] == "agent"]
+    assert len(learned) == len(SKILLS)  # no qualification: all kept
+    assert all(o["home_at_end"] and not o["stop_at_home"] for o in learned)
 
     # as if killed after six skills: two skills unfinished, nothing of the high level yet
     b = tmp_path / "b"

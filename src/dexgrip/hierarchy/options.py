@@ -46,7 +46,7 @@ from dexgrip._atomic import atomic_write_json, read_format_json
 from dexgrip._version import __version__
 from dexgrip.agents import AgentFileError, load_agent
 from dexgrip.agents.base import BaseAgent
-from dexgrip.constants import N_ACTORS, SKILLS
+from dexgrip.constants import ACTOR_KINDS, N_ACTORS, SKILLS
 from dexgrip.envs.actions import N_ACTIONS
 from dexgrip.envs.levels import N_LEVELS
 from dexgrip.envs.scripted import HandCodedSkill
@@ -66,6 +66,7 @@ _TERMINATION_KEYS = (
     "quantum",
     "initiation",
     "stop_at_home",
+    "home_at_end",
     "observation",
 )
 MANIFEST_FORMAT = "dexgrip.optionset"
@@ -117,6 +118,10 @@ class Option:
         stop_at_home: a state change ends the option only when the commanded levels are back
             at the grasp levels (the learned counterpart of ``quantum``: the next option then
             starts where skills were trained to start).
+        home_at_end: when the option ends with the ball held but its commanded levels away
+            from the grasp levels (``max_steps`` ran out, or ``stop_at_home`` is off), it steps
+            them back first (:func:`homing_action`, one level per actor and step; the steps
+            count as the option's), so the next option starts at the grasp levels.
         observation: what the policy sees: ``"measured"`` (12 measured levels, the paper's
             state) or ``"both"`` (measured then commanded levels, 24 values).
         source: ``"agent"`` (a saved agent) or ``"hand_coded"``.
@@ -130,6 +135,7 @@ class Option:
     quantum: int = 1
     initiation: str = ""
     stop_at_home: bool = False
+    home_at_end: bool = False
     observation: str = "measured"
     source: str = "agent"
 
@@ -202,6 +208,33 @@ def default_initiation(skill: str) -> str:
     if skill == "lift":
         return "down"
     return "top" if skill in TWIST_SKILLS else "held"
+
+
+#: Weight of a level left off home, per actor kind (lateral, swing, bend), by which
+#: :func:`homing_action` breaks ties: it restores the grip (bend) first, then the swing.
+_HOMING_WEIGHTS = np.tile([1.0, 1.1, 1.2], N_ACTORS // len(ACTOR_KINDS))
+
+
+def homing_action(levels: np.ndarray, home: np.ndarray, deltas: np.ndarray) -> int | None:
+    """The action that moves the commanded ``levels`` furthest towards ``home`` in one step
+    (levels clipped to ``0..N_LEVELS - 1`` as the env does), or None when none gets closer.
+
+    ``deltas``: the skill's ``(49, 12)`` level changes (``ActionMapping.deltas``). Each step
+    lowers the distance by at least one level, so homing ends within ``N_ACTORS * (N_LEVELS -
+    1)`` steps. Among actions that lower it equally, restoring a bend beats a swing, a swing
+    beats a lateral level, and fewer moves beat more (a pair whose fingers are off in opposite
+    ways stays put).
+    """
+    levels = np.asarray(levels, dtype=np.int64)
+    home = np.asarray(home, dtype=np.int64)
+    after = np.clip(levels + np.asarray(deltas, dtype=np.int64), 0, N_LEVELS - 1)
+    distance = np.abs(after - home).sum(axis=1)
+    if distance.min() >= np.abs(levels - home).sum():
+        return None
+    weighted = np.abs(after - home) @ _HOMING_WEIGHTS  # a bend left off weighs most
+    weighted += 1e-3 * np.abs(after - levels).sum(axis=1)  # then: move as little as possible
+    candidates = np.flatnonzero(distance == distance.min())
+    return int(candidates[np.argmin(weighted[candidates])])
 
 
 def option_overrides(skill: str, overrides: dict[str, Any]) -> dict[str, Any]:
@@ -298,6 +331,7 @@ class OptionSet(Sequence[Option]):
                 "quantum": option.quantum,
                 "initiation": option.initiation,
                 "stop_at_home": option.stop_at_home,
+                "home_at_end": option.home_at_end,
                 "observation": option.observation,
             }
             if option.source == "hand_coded":

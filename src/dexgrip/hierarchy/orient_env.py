@@ -10,8 +10,9 @@ import numpy as np
 from gymnasium import spaces
 
 from dexgrip.backends.base import Backend
-from dexgrip.constants import SKILLS
+from dexgrip.constants import N_ACTORS, SKILLS
 from dexgrip.envs.actions import pair_to_action
+from dexgrip.envs.levels import N_LEVELS
 from dexgrip.envs.skill_env import SkillEnv
 from dexgrip.hierarchy.observation import (
     N_STATES,
@@ -19,7 +20,7 @@ from dexgrip.hierarchy.observation import (
     HighLevelState,
     finite_euler,
 )
-from dexgrip.hierarchy.options import Option, OptionSet, as_option_set
+from dexgrip.hierarchy.options import Option, OptionSet, as_option_set, homing_action
 from dexgrip.rotations import random_quat
 
 STARTS = ("rest", "grasp", "mixed")
@@ -262,7 +263,7 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
             at_home = bool(np.array_equal(info["levels"], self.home_levels))
             hl = self._hl = self._observe(info["height"], info["ball_euler"])
             fell = fell or bool(info["dropped"])  # dropped / lost, or lower fell
-            if self._lost(info["height"]) or self.observer.success(hl):
+            if self._done(hl, info):
                 break
             ended = ended or terminated  # the skill's episode ended (a drop, or lower is down)
             if ended:  # finish the gait's cycle (in the air after a drop), then stop
@@ -274,7 +275,22 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
                 break
             if hl.index != before.index and option.may_stop(steps, at_home):
                 break
+        if option.home_at_end and hl.held and not (ended or at_home or self._done(hl, info)):
+            for _ in range(N_ACTORS * (N_LEVELS - 1)):  # each homing step is >= 1 level closer
+                action = homing_action(info["levels"], self.home_levels, env.mapping.deltas)
+                if action is None:
+                    break
+                _, _, terminated, _, info = env.step(action)
+                steps += 1
+                hl = self._hl = self._observe(info["height"], info["ball_euler"])
+                fell = fell or bool(info["dropped"])
+                if terminated or self._done(hl, info):
+                    break
         return steps, hl, fell, info
+
+    def _done(self, hl: HighLevelState, info: dict[str, Any]) -> bool:
+        """Whether the episode ends here: the ball lost, or the goal reached."""
+        return self._lost(info["height"]) or self.observer.success(hl)
 
     def _observe(self, height: float, euler: np.ndarray) -> HighLevelState:
         euler, glitch = finite_euler(euler, self._last_euler)

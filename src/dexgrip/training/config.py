@@ -87,6 +87,7 @@ OPTION_KEYS: dict[str, Any] = {
     "until_state_change": True,
     "quantum": 1,
     "stop_at_home": False,
+    "home_at_end": True,
     "twist_initiation": "top",
 }
 

@@ -74,6 +74,11 @@ __all__ = [
 ]
 
 EVAL_SEED_OFFSET = 10_000
+#: Termination settings of a learned option unless ``[option]`` sets them: it hands over at a
+#: high-level state change and steps its fingers back to the grasp levels first (measured:
+#: waiting for the policy to come back by itself, ``stop_at_home``, let a learned lift pause
+#: off them to ``max_steps`` and the gaits after it fail, 6 of 400 tasks; docs/results.md).
+LEARNED_OPTION: dict[str, Any] = {"home_at_end": True}
 CHECK_SEED_OFFSET = 20_000
 CHECK_COLUMNS = ("episodes_done", "successes", "attempts", "median_low_level_actions")
 ORIENT_COLUMNS = (
@@ -215,7 +220,7 @@ def check_options(cfg: PipelineConfig) -> None:
     try:
         if cfg.skills == "learned":
             for s in SKILLS:
-                Option(s, policy=None, **{"stop_at_home": True, **option_overrides(s, term)})
+                Option(s, policy=None, **option_overrides(s, {**LEARNED_OPTION, **term}))
         elif cfg.skills == "hand-coded":
             OptionSet.hand_coded(**term)
         else:
@@ -388,13 +393,13 @@ def _observation_kw(mode: str) -> dict[str, Any]:
 
 def learned_option(skills_dir: Path, skill: str, cfg: PipelineConfig) -> Any:
     """The frozen option of a trained skill: ``Option(skill, agent, observation=<the
-    skill's mode>, stop_at_home=True, **cfg.option)`` (``twist_initiation`` for the z twists
+    skill's mode>, home_at_end=True, **cfg.option)`` (``twist_initiation`` for the z twists
     only: ``option_overrides``)."""
     from dexgrip.agents import load_agent
     from dexgrip.hierarchy import Option
     from dexgrip.hierarchy.options import option_overrides
 
-    term = option_overrides(skill, {"stop_at_home": True, **cfg.option})
+    term = option_overrides(skill, {**LEARNED_OPTION, **cfg.option})
     agent = load_agent(skills_dir / f"{skill}.npz")
     return Option(skill, agent, **_observation_kw(_mode(cfg, skill)), **term)
 
