@@ -32,6 +32,15 @@ def test_defaults() -> None:
     assert cfg.orient.eval_episodes == 200 and cfg.skills == "learned"
 
 
+def test_the_high_level_seed_follows_the_run_seed() -> None:
+    """A hand-built config seeds the high level as the same config read from a file does."""
+    from dataclasses import replace
+
+    assert PipelineConfig(seed=3).orient.seed == 3
+    assert PipelineConfig(seed=3) == resolve({"run": {"seed": 3}})
+    assert replace(resolve({"run": {"seed": 3}}), seed=5).orient.seed == 5
+
+
 def test_layers_in_order(tmp_path: Path) -> None:
     f = tmp_path / "c.toml"
     f.write_text("[run]\nseed = 4\n[orient]\nepisodes = 7\nalpha = 0.3\n[skill]\nepisodes = 9\n")

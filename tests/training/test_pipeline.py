@@ -186,13 +186,44 @@ def test_resume_refuses_a_run_started_with_other_defaults(tmp_path: Path) -> Non
     del data["layer"]["orient"]["symmetry"]
     del data["layer"]["orient"]["bonus"]
     (run / "config.json").write_text(json.dumps(data))
+    (run / "curves" / ".orient_eval.csv.x1.tmp").write_text("half")  # a crash left it
     before = {p: p.read_bytes() for p in run.rglob("*") if p.is_file()}
     assert changed_defaults(run, load_run_config(run)) == ["orient.bonus", "orient.symmetry"]
     with pytest.raises(
         RunFolderError, match=r"other defaults \(today orient.bonus, orient.symmetry resolve"
     ):
         run_pipeline(run, resume=True, quiet=True)
-    assert {p: p.read_bytes() for p in run.rglob("*") if p.is_file()} == before
+    assert {p: p.read_bytes() for p in run.rglob("*") if p.is_file()} == before  # .tmp too
+
+
+def test_config_json_records_the_option_settings_and_gaits(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """What an option gets from its gait or from the learned-option defaults is recorded, so
+    a resume sees when today's differ."""
+    from dexgrip.envs import scripted
+    from dexgrip.hierarchy import options
+    from dexgrip.training.pipeline import changed_defaults
+
+    learned = resolve({"option": {"max_steps": 24}}).to_dict()["resolved_options"]
+    lift = learned["lift"]["learned"]
+    assert lift["home_at_end"] and lift["max_steps"] == 24 and lift["observation"] == "both"
+    assert learned["rotate_right"]["hand_coded"]["quantum"] == 6  # the gait it falls back to
+    assert learned["rotate_right"]["hand_coded"]["gait"]["cycle"][0] == [6, 2]
+    cfg = resolve({"run": {"skills": "hand-coded"}, "orient": {"episodes": 1, "eval_episodes": 1}})
+    assert "learned" not in cfg.to_dict()["resolved_options"]["lift"]
+    run = tmp_path / "r"
+    run_pipeline(run, cfg, quiet=True, plots=False)
+    assert changed_defaults(run, cfg) == []
+    slower = scripted.Script((), scripted.SCRIPTS["rotate_left"].cycle * 2)
+    monkeypatch.setitem(scripted.SCRIPTS, "rotate_left", slower)
+    assert changed_defaults(run, cfg) == [
+        "resolved_options.rotate_left.hand_coded.gait.cycle",
+        "resolved_options.rotate_left.hand_coded.quantum",  # (max_steps stays 36)
+    ]
+    monkeypatch.undo()
+    monkeypatch.setattr(options, "LEARNED_DEFAULTS", {"home_at_end": False})
+    assert resolve({}).to_dict()["resolved_options"]["lift"]["learned"]["home_at_end"] is False
 
 
 def _crash_after_checkpoint(

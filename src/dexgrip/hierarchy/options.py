@@ -35,7 +35,7 @@ from __future__ import annotations
 import hashlib
 import os
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -170,6 +170,14 @@ class Option:
                 f"max_steps={self.max_steps}, quantum={self.quantum}"
             )
 
+    def settings(self) -> dict[str, Any]:
+        """Every field but the policy, JSON-ready; a hand-coded option adds its ``gait``
+        (prefix and cycle of finger-pair actions)."""
+        out = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "policy"}
+        if self.source == "hand_coded" and isinstance(self.policy, HandCodedSkill):
+            out["gait"] = _gait_record(self.policy)
+        return out
+
     def may_stop(self, steps: int, at_home: bool = True) -> bool:
         """Whether a high-level state change may end the option after ``steps`` steps
         (``at_home``: the commanded levels are the grasp levels)."""
@@ -201,6 +209,15 @@ class Option:
 
     def act(self, obs: Any) -> int:
         return int(self.policy.act(obs, greedy=True))
+
+
+#: Settings of an option around a learned skill unless told otherwise
+#: (``dexgrip.training.pipeline.learned_option``): it hands over at a high-level state change
+#: and steps its fingers back to the grasp levels first. Measured: waiting for the policy to
+#: come back to them by itself (``stop_at_home``) let the default run's learned lift pause off
+#: them to ``max_steps``, and the gaits after it then failed 6 of 400 rule-policy tasks
+#: (``docs/results.md``, "Options hand over at the grasp levels").
+LEARNED_DEFAULTS: dict[str, Any] = {"home_at_end": True}
 
 
 def default_initiation(skill: str) -> str:

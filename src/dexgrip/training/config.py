@@ -121,6 +121,12 @@ class PipelineConfig:
     per_skill: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     option: Mapping[str, Any] = field(default_factory=dict)
 
+    def __post_init__(self) -> None:
+        """``orient.seed`` is not a key of its own: it follows ``seed``, as in :func:`resolve`
+        (so ``PipelineConfig(seed=3)`` and ``replace(cfg, seed=3)`` seed the high level with 3)."""
+        if self.orient.seed != self.seed:
+            object.__setattr__(self, "orient", replace(self.orient, seed=self.seed))
+
     def skill_config(self, skill: str) -> Any:
         """The :class:`SkillTrainingConfig` of ``skill``: tuned default + overrides + seed."""
         from dexgrip.training.skills import SkillTrainingConfig, default_config
@@ -144,6 +150,32 @@ class PipelineConfig:
         }
         if self.skills == "learned":
             out["resolved_skills"] = {s: self.skill_config(s).to_dict() for s in SKILLS}
+        if self.skills in SKILL_MODES:  # an options folder brings its own (its manifest)
+            out["resolved_options"] = self.resolved_options()
+        return out
+
+    def learned_option_kwargs(self, skill: str) -> dict[str, Any]:
+        """The :class:`~dexgrip.hierarchy.Option` keywords of ``skill``'s learned option:
+        ``LEARNED_DEFAULTS``, then the skill's observation mode, then ``[option]``
+        (``twist_initiation`` for the z twists only)."""
+        from dexgrip.hierarchy.options import LEARNED_DEFAULTS, option_overrides
+
+        mode = str(self.skill_config(skill).observation)
+        observation = {} if mode == "measured" else {"observation": mode}
+        return {**observation, **option_overrides(skill, {**LEARNED_DEFAULTS, **self.option})}
+
+    def resolved_options(self) -> dict[str, dict[str, Any]]:
+        """Per skill, the settings of its hand-coded option (with its gait) and, for learned
+        skills, of its learned option, as this config builds them (``Option.settings``)."""
+        from dexgrip.hierarchy.options import Option, hand_coded_option
+
+        out: dict[str, dict[str, Any]] = {}
+        for s in SKILLS:
+            out[s] = {"hand_coded": hand_coded_option(s, **self.option).settings()}
+            if self.skills == "learned":
+                kwargs = self.learned_option_kwargs(s)
+                mode = kwargs.pop("observation", "measured")  # checked when the run starts
+                out[s]["learned"] = {**Option(s, None, **kwargs).settings(), "observation": mode}
         return out
 
     def layer(self) -> dict[str, Any]:

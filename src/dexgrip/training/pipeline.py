@@ -74,11 +74,6 @@ __all__ = [
 ]
 
 EVAL_SEED_OFFSET = 10_000
-#: Termination settings of a learned option unless ``[option]`` sets them: it hands over at a
-#: high-level state change and steps its fingers back to the grasp levels first (measured:
-#: waiting for the policy to come back by itself, ``stop_at_home``, let a learned lift pause
-#: off them to ``max_steps`` and the gaits after it fail, 6 of 400 tasks; docs/results.md).
-LEARNED_OPTION: dict[str, Any] = {"home_at_end": True}
 CHECK_SEED_OFFSET = 20_000
 CHECK_COLUMNS = ("episodes_done", "successes", "attempts", "median_low_level_actions")
 ORIENT_COLUMNS = (
@@ -120,9 +115,10 @@ def changed_defaults(path: str | os.PathLike[str], cfg: PipelineConfig) -> list[
     the run in ``path`` resolved when it started (its ``config.json``): defaults that changed
     since, or keys that did not exist then. Empty for a folder without a resolved config.
 
-    ``config.json`` holds the run, orient and per-skill training settings and the
-    ``[option]`` overrides; the option settings a hand-coded gait brings (its quantum, its
-    initiation set) are not recorded, so their changes are not seen here."""
+    ``config.json`` holds the run, orient and per-skill training settings, the ``[option]``
+    overrides and what each option resolves to (``resolved_options``: a gait's own settings
+    and cycle, a learned option's defaults), so a change of any of these is seen; a folder
+    made before ``resolved_options`` existed is refused for that key."""
     data = read_json(Path(path) / "config.json", "run config")
     stored = data.get("resolved") if isinstance(data, dict) else None
     if not isinstance(stored, dict):
@@ -213,14 +209,15 @@ def check_options(cfg: PipelineConfig) -> None:
     values the options refuse (:class:`ConfigError` naming them), or an options folder that
     does not load (:class:`~dexgrip.hierarchy.OptionSetError` naming the file)."""
     from dexgrip.hierarchy import Option, OptionSet, OptionSetError
-    from dexgrip.hierarchy.options import option_overrides
 
     term = dict(cfg.option)
     given = ", ".join(f"option.{k}={v!r}" for k, v in term.items()) or "[option]"
     try:
         if cfg.skills == "learned":
-            for s in SKILLS:
-                Option(s, policy=None, **option_overrides(s, {**LEARNED_OPTION, **term}))
+            for s in SKILLS:  # (the observation mode is check_skills_freezable's)
+                kwargs = cfg.learned_option_kwargs(s)
+                kwargs.pop("observation", None)
+                Option(s, policy=None, **kwargs)
         elif cfg.skills == "hand-coded":
             OptionSet.hand_coded(**term)
         else:
@@ -392,16 +389,14 @@ def _observation_kw(mode: str) -> dict[str, Any]:
 
 
 def learned_option(skills_dir: Path, skill: str, cfg: PipelineConfig) -> Any:
-    """The frozen option of a trained skill: ``Option(skill, agent, observation=<the
-    skill's mode>, home_at_end=True, **cfg.option)`` (``twist_initiation`` for the z twists
-    only: ``option_overrides``)."""
+    """The frozen option of a trained skill: ``Option(skill, agent,
+    **cfg.learned_option_kwargs(skill))``: ``home_at_end=True``, the skill's observation mode,
+    ``[option]``."""
     from dexgrip.agents import load_agent
     from dexgrip.hierarchy import Option
-    from dexgrip.hierarchy.options import option_overrides
 
-    term = option_overrides(skill, {**LEARNED_OPTION, **cfg.option})
     agent = load_agent(skills_dir / f"{skill}.npz")
-    return Option(skill, agent, **_observation_kw(_mode(cfg, skill)), **term)
+    return Option(skill, agent, **cfg.learned_option_kwargs(skill))
 
 
 def freeze_options(folder: RunFolder, cfg: PipelineConfig) -> Any:
@@ -724,6 +719,7 @@ def run_pipeline(
                 f"{folder.path}/config.toml --out NEW_FOLDER"
             )
         cfg = stored
+        folder.clean_temporaries()  # only now: a refused resume leaves the folder untouched
         meta = folder.check()
         spent = float(meta.get("wall_seconds", 0.0))
         command = str(meta.get("command", command))

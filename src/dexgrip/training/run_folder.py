@@ -169,7 +169,9 @@ class RunFolder:
         """Create the folder; refuse a non-empty one unless ``resume`` or ``force``.
 
         ``force`` removes the outputs of an earlier run (the names of the layout only; other
-        files stay) so that the run starts over.
+        files stay) so that the run starts over. ``resume`` only checks the folder: the caller
+        removes stray temporaries (:meth:`clean_temporaries`) once it has accepted the resume,
+        so that a refused one leaves the folder as it was.
         """
         p = self.path
         if p.exists() and not p.is_dir():
@@ -182,7 +184,6 @@ class RunFolder:
                     "of an earlier run"
                 )
             self.check()
-            self.clean_temporaries()
             return
         if nonempty and not force:
             raise RunFolderError(
