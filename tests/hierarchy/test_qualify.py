@@ -107,7 +107,11 @@ def test_a_learned_option_must_do_better_not_just_as_well() -> None:
     assert not does_better(base, base)  # a tie (or an option never chosen) keeps the gait
     assert not does_better(trial([0, 1, 0, 0], [1, 1, 1, 0], [60, 70, 80, 95]), base)  # same
     assert does_better(trial([0, 0, 0, 0], [1, 1, 1, 0], [60, 70, 80, 90]), base)  # fewer drops
-    assert does_better(trial([0, 1, 0, 0], [1, 1, 1, 1], [60, 70, 80, 90]), base)  # succeeds more
-    assert does_better(trial([0, 1, 0, 0], [1, 1, 1, 0], [50, 60, 80, 90]), base)  # faster
+    # as many drops (both dropped the ball): no evidence, however much better the rest is
+    assert not does_better(trial([0, 1, 0, 0], [1, 1, 1, 1], [50, 60, 70, 80]), base)
+    safe = trial([0, 0, 0, 0], [1, 1, 1, 0], [60, 70, 80, 90])  # neither drops the ball
+    assert does_better(trial([0, 0, 0, 0], [1, 1, 1, 1], [60, 70, 80, 90]), safe)  # succeeds more
+    assert does_better(trial([0, 0, 0, 0], [1, 1, 1, 0], [50, 60, 80, 90]), safe)  # faster
+    assert not does_better(safe, safe)
     assert not does_better(trial([0, 0, 0, 0], [1, 1, 1, 0], [70, 80, 90, 99]), base)  # slower
     assert not does_better(trial([0, 1, 1, 0], [1, 1, 1, 1], [50, 60, 70, 80]), base)  # drops

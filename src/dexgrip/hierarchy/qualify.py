@@ -11,13 +11,13 @@ never makes (measured: three learned skills that passed 10 rule-only trials with
 then dropped the ball in 95% of the greedy high-level attempts after learning; with 30%
 random options they dropped it in 12-35% of 40 trials against 2.5% for the gaits).
 
-A learned option is kept if, with it, the ball was dropped no more often, the task succeeded
-at least as often and needed no more low-level actions (median) than with the set accepted so
-far, and it was strictly better in one of the three (:func:`does_better`); otherwise its gait
-takes its place (the paper's "hand-coded initial policies"). Because each trial includes the
-skills accepted before it, interactions between learned skills are tested too (measured: skills
-accepted one by one against gaits only were each fine, but together dropped the ball in half
-the attempts). The report says which won and why.
+A learned option is kept if, with it, the ball was dropped less often (or never), the task
+succeeded at least as often and needed no more low-level actions (median) than with the set
+accepted so far, and it was strictly better in one of the three (:func:`does_better`);
+otherwise its gait takes its place (the paper's "hand-coded initial policies"). Because each
+trial includes the skills accepted before it, interactions between learned skills are tested
+too (measured: skills accepted one by one against gaits only were each fine, but together
+dropped the ball in half the attempts). The report says which won and why.
 """
 
 from __future__ import annotations
@@ -93,16 +93,22 @@ def trial_in_context(
 
 def does_better(trial: Any, base: Any) -> bool:
     """Whether a trial (``OrientEpisodes``) with a learned option beats the one without it:
-    no more drops, no lower success rate, no higher median of low-level actions, and strictly
-    better in at least one of the three. A tie is no evidence for the learned option, so its
-    gait stays (measured: a learned twist that tied its gait in 120 trial tasks dropped the
-    ball in 3 of 200 greedy evaluations where the gait dropped none); so does an option the
-    trial never chose (the trial is unchanged)."""
+    fewer drops (or none at all), no lower success rate, no higher median of low-level
+    actions, and strictly better in at least one of the three.
+
+    A tie is no evidence for the learned option, so its gait stays (measured: a learned twist
+    that tied its gait in 120 trial tasks dropped the ball in 3 of 200 greedy evaluations
+    where the gait dropped none); so does an option the trial never chose (the trial is
+    unchanged). Nor is a tie on drops when both dropped the ball: a trial of a hundred tasks
+    cannot tell such drop rates apart, and a drop costs more than a few actions (measured:
+    the two learned twists of a default run, each with 1 drop in 120 tasks like their gaits
+    and a lower median, dropped the ball in 3 of 400 rule-policy tasks; the gaits in none)."""
     drops, base_drops = trial.drops.sum(), base.drops.sum()
     success, base_success = trial.success.mean(), base.success.mean()
     low = np.median(trial.low_level_actions)
     base_low = np.median(base.low_level_actions)
-    no_worse = drops <= base_drops and success >= base_success and low <= base_low
+    safer = drops < base_drops or drops == 0
+    no_worse = safer and success >= base_success and low <= base_low
     return bool(no_worse and (drops < base_drops or success > base_success or low < base_low))
 
 
