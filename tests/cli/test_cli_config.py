@@ -29,7 +29,7 @@ def _cfg(argv: list[str]) -> PipelineConfig:
 def test_defaults() -> None:
     cfg = resolve({})
     assert cfg == PipelineConfig()
-    assert cfg.orient.eval_episodes == 200 and cfg.skills == "learned"
+    assert cfg.orient.eval_episodes == 1000 and cfg.skills == "learned"
 
 
 def test_the_high_level_seed_follows_the_run_seed() -> None:

@@ -12,7 +12,7 @@ A config file has three tables; every key is optional (defaults below)::
 
     [orient]                  # dexgrip.training.hierarchical.OrientTrainingConfig (not seed)
     episodes = 50
-    eval_episodes = 200
+    eval_episodes = 1000
 
     [skill]                   # dexgrip.training.skills.SkillTrainingConfig, for every skill
     time_budget_s = 90.0      # wall s per skill; 0 = no limit (needed for exact --resume)

@@ -312,7 +312,9 @@ class OrientTrainingConfig:
             duration) or ``"per_option"`` (the paper: -1 per high-level action). Measured with
             first hand-coded gaits, 60 episodes, 40 evaluation episodes: per_step 97.5% success,
             median 9 / 82 actions; per_option 92.5%, 10.5 / 107.5 (docs/results.md).
-        eval_episodes: greedy evaluation episodes on new random orientations.
+        eval_episodes: greedy evaluation episodes on new random orientations. 1000: the
+            target of at most 0.5% drops needs them (at 200 one drop is already 0.5%, and a
+            learned option that dropped the ball in 0.75% of 400 tasks dropped none of 200).
         known_after: SMDPDynaQ only: tries before an option's model is trusted.
         bonus: SMDPDynaQ only: exploration bonus ``bonus / sqrt(tries)`` added to known
             options' rewards when choosing what to try (0 = none). 10 (in low-level steps):
@@ -340,7 +342,7 @@ class OrientTrainingConfig:
     q_init: float = 0.0
     start: str = "rest"
     reward: str = "per_step"
-    eval_episodes: int = 200
+    eval_episodes: int = 1000
     known_after: int = 3
     bonus: float = 10.0
     symmetry: bool = True
