@@ -1,22 +1,32 @@
-"""The hand-coded high level over the hand-coded options: where an episode's actions go.
+"""The hand-coded high level over a set of options: where an episode's actions go.
 
 python tools/rule_baseline.py [--starts 200] [--first-seed 10000] [--quadrant-margin 0] [--margin 5]
+python tools/rule_baseline.py --options runs/full/options [--learned home_at_end=false]
+                              [--gaits rotate_right,rotate_left]
 
 Runs ``QuadrantRulePolicy`` on ``OrientEnv.reset(seed=k)`` for ``--starts`` seeds from
-``--first-seed`` and prints success, drops, the median and mean low-level and high-level actions,
-the low-level actions per skill, and how often a tilt gait starts after another skill (the
-first cycle of such a start turns the ball little: ``tools/measure_gaits.py --cycles``).
+``--first-seed`` and prints success, drops (and the skills that dropped the ball), the median
+and mean low-level and high-level actions, the low-level actions per skill, how often a tilt
+gait starts after another skill (the first cycle of such a start turns the ball little:
+``tools/measure_gaits.py --cycles``) and the longest ``lift``.
+
+``--options`` takes a frozen options folder (default: the hand-coded gaits); ``--learned
+KEY=VALUE`` (repeatable, the value is JSON) changes an ``Option`` field of its learned options
+(``home_at_end=false stop_at_home=true`` is how learned options ended before
+``home_at_end``); ``--gaits`` puts the hand-coded gaits of those skills in their place.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import json
 from collections import Counter
 
 import numpy as np
 
 from dexgrip.constants import SKILLS
-from dexgrip.hierarchy import OrientEnv
+from dexgrip.hierarchy import OptionSet, OrientEnv, hand_coded_option
 from dexgrip.hierarchy.rule import QuadrantRulePolicy
 
 TILTS = {1, 2, 3, 4}
@@ -30,17 +40,43 @@ def _after(previous: int | None) -> str:
     return "after the lift" if previous == 0 else f"after {SKILLS[previous]}"
 
 
+def _options(args: argparse.Namespace) -> OptionSet:
+    options = OptionSet.load(args.options) if args.options else OptionSet.hand_coded()
+    changes = {}
+    for item in args.learned:
+        key, _, value = item.partition("=")
+        changes[key] = json.loads(value)
+    gaits = {s for s in args.gaits.split(",") if s}
+    unknown = gaits - set(SKILLS)
+    if unknown:
+        raise SystemExit(f"--gaits: unknown skills {sorted(unknown)}; choose from {SKILLS}")
+    return OptionSet(
+        [
+            hand_coded_option(o.skill)
+            if o.skill in gaits
+            else dataclasses.replace(o, **changes)
+            if o.source == "agent"
+            else o
+            for o in options
+        ]
+    )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--starts", type=int, default=200)
     parser.add_argument("--first-seed", type=int, default=10000)
     parser.add_argument("--quadrant-margin", type=float, default=0.0, help="deg")
     parser.add_argument("--margin", type=float, default=5.0, help="deg")
+    parser.add_argument("--options", default=None, help="a frozen options folder")
+    parser.add_argument("--learned", action="append", default=[], help="KEY=JSON")
+    parser.add_argument("--gaits", default="", help="skills whose gaits replace them")
     args = parser.parse_args()
-    env = OrientEnv(margin=args.margin, quadrant_margin=args.quadrant_margin)
+    env = OrientEnv(_options(args), margin=args.margin, quadrant_margin=args.quadrant_margin)
     policy = QuadrantRulePolicy()
-    low, high, successes, drops = [], [], 0, 0
+    low, high, successes, drops, lifts = [], [], 0, 0, []
     per_skill: Counter[str] = Counter()
+    dropped_in: Counter[str] = Counter()
     tilt_starts: Counter[str] = Counter()
     for seed in range(args.first_seed, args.first_seed + args.starts):
         obs, info = env.reset(seed=seed)
@@ -50,6 +86,9 @@ def main() -> None:
             obs, _, done, _, info = env.step(action)
             actions += 1
             per_skill[SKILLS[action]] += info["duration"]
+            dropped_in[SKILLS[action]] += int(info["dropped"])
+            if action == 0:
+                lifts.append(info["duration"])
             if action in TILTS and previous != action:
                 tilt_starts[_after(previous)] += 1
             previous = action
@@ -60,8 +99,9 @@ def main() -> None:
     env.close()
     n = args.starts
     print(
-        f"{n} starts: success {successes}/{n}, drops {drops}, low-level median "
-        f"{np.median(low):g} (mean {np.mean(low):.1f}), high-level median {np.median(high):g}"
+        f"{n} starts: success {successes}/{n}, drops {drops} "
+        f"{dict(+dropped_in)}, low-level median {np.median(low):g} (mean {np.mean(low):.1f}, "
+        f"max {max(low)}), high-level median {np.median(high):g}, longest lift {max(lifts)}"
     )
     print("low-level actions per episode:", {k: round(v / n, 1) for k, v in per_skill.items()})
     print("tilt gait starts per episode:", {k: round(v / n, 2) for k, v in tilt_starts.items()})

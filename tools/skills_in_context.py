@@ -1,6 +1,7 @@
 """Each learned skill of a run folder inside the high-level task, among the hand-coded gaits.
 
 python tools/skills_in_context.py RUN [--episodes 60] [--explore 0.3] [--seed 4242]
+                                 [--learned home_at_end=false ...]
 
 For the gaits alone and then for each skill of ``RUN/skills`` swapped in alone (the other
 seven stay gaits), ``--episodes`` tasks of ``dexgrip/Orient-v0`` from ``--seed`` are run by
@@ -8,12 +9,14 @@ the hand-coded high level with ``--explore`` random options
 (``dexgrip.hierarchy.qualify.trial_in_context``, the trial that qualification runs, without
 its one-by-one acceptance). Prints a Markdown table: success, drops in all tasks, and the
 median low-level actions per task. The learned options are frozen as the run froze them
-(``dexgrip.training.pipeline.learned_option``).
+(``dexgrip.training.pipeline.learned_option``), with the ``--learned`` changes.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import json
 from pathlib import Path
 
 import numpy as np
@@ -30,7 +33,17 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=60)
     parser.add_argument("--explore", type=float, default=0.3)
     parser.add_argument("--seed", type=int, default=4242)
+    parser.add_argument(
+        "--learned",
+        action="append",
+        default=[],
+        help="KEY=JSON: an Option field of the learned options (repeatable)",
+    )
     args = parser.parse_args()
+    changes = {}
+    for item in args.learned:
+        key, _, value = item.partition("=")
+        changes[key] = json.loads(value)
     skills_dir = args.run / "skills"
     if not skills_dir.is_dir():
         parser.error(f"{skills_dir} does not exist: give a run made with learned skills")
@@ -42,7 +55,7 @@ def main() -> None:
     print("| --- | --- | --- | --- |")
     for name in ("gaits only", *SKILLS):
         options = [
-            learned_option(skills_dir, s, cfg) if s == name else o
+            dataclasses.replace(learned_option(skills_dir, s, cfg), **changes) if s == name else o
             for s, o in zip(SKILLS, hand, strict=True)
         ]
         res = trial_in_context(
