@@ -10,6 +10,11 @@ termination rule. An option ends, whichever comes first:
   cycle, where its fingers are back at the levels it started from);
 - when the task's goal is reached.
 
+With ``home_at_end`` an option that ends (but for a drop or the goal) with the ball held and
+its commanded levels off the grasp levels first steps them back (:func:`homing_action`), so
+the next option starts where skills start; learned options do this by default
+(:data:`LEARNED_DEFAULTS`), gaits end their closed cycles at the grasp levels anyway.
+
 Each option also has an *initiation set* (Sutton, Precup & Singh 1999): ``lift`` can start
 only while the ball is down, the z twists (``rotate_right``, ``rotate_left``) only while it is
 held with the target on top (``"top"``: they correct the heading), the tilts and ``lower``

@@ -17,17 +17,18 @@ orientations, ends in the mirrored high-level state, to 1e-8 deg
 tilts from the seat or from a grasp, 3 of 54 states did not map and elevations differed by up
 to 60 deg.
 
-The mirror needs every option to be a hand-coded gait. A learned skill's table maps finger
-levels to actions with no regard for the mirror: from a posture and its mirror image it does
-not play mirrored actions (from the symmetric rest posture it plays the very same ones,
-whatever the ball's orientation). It leaves fingers and ball in a posture the high level
-cannot see and that is not the mirror of the other side's, so every later option of the
-episode behaves differently on the two sides. Measured with the learned ``lift`` of the
-default run (high level trained without the mirror, 60 episodes): ``rotate_right`` from
-``top_ccw`` reached the goal in 9 of 23 tries and ``rotate_left`` from ``top_cw`` in 34 of
-49, where hand-coded options give 61% and 64% (24 seeds). A high level that mirrored its
-samples over the options of a ``--quick`` run (learned ``lift``) failed every training
-episode from 12 to 21. So an option set with any learned option has no symmetry here.
+The mirror needs every option to be a hand-coded gait. A learned table maps finger levels to
+actions with no regard for the mirror: it plays the same actions whatever the ball's
+orientation, and where those are not their own mirror images (a lateral move) the two sides
+diverge. Measured with the learned ``lift`` of a default run: in 20 trials from mirrored
+orientations (lift, then three tilts) it played only the gait's symmetric moves and the states
+mirrored to 2e-7 deg; but in 1.5% of the starts it strayed off the grasp levels with lateral
+moves (for up to 40 steps, before ``Option.home_at_end``), and the high level trained on it
+without the mirror saw ``rotate_right`` from ``top_ccw`` reach the goal in 9 of 23 tries
+against 34 of 49 for ``rotate_left`` from ``top_cw`` (hand-coded options: 61% and 64%, 24
+seeds). A high level that mirrored its samples over the options of a ``--quick`` run (learned
+``lift``) failed every training episode from 12 to 21. A sampled check cannot rule such rare
+strays out, so an option set with any learned option has no symmetry here.
 
 :class:`~dexgrip.agents.smdp.SMDPDynaQ` uses it to count each transition also as a sample of
 its mirror image (``[orient] symmetry``, ``docs/results.md``).
