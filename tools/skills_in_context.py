@@ -8,8 +8,10 @@ seven stay gaits), ``--episodes`` tasks of ``dexgrip/Orient-v0`` from ``--seed``
 the hand-coded high level with ``--explore`` random options
 (``dexgrip.hierarchy.qualify.trial_in_context``, the trial that qualification runs, without
 its one-by-one acceptance). Prints a Markdown table: success, drops in all tasks, and the
-median low-level actions per task. The learned options are frozen as the run froze them
-(``dexgrip.training.pipeline.learned_option``), with the ``--learned`` changes.
+median low-level actions per task. The learned options are frozen as today's
+``dexgrip.training.pipeline.learned_option`` freezes them (a run frozen before
+``home_at_end`` ended them with ``--learned home_at_end=false --learned
+stop_at_home=true``), with the ``--learned`` changes.
 """
 
 from __future__ import annotations

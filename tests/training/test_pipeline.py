@@ -136,7 +136,8 @@ def test_learned_skills_are_checkpointed_per_skill(tmp_path: Path) -> None:
     frozen = json.loads((a / "options" / "manifest.json").read_text())["options"]
     learned = [o for o in frozen if o["source"] == "agent"]
     assert len(learned) == len(SKILLS)  # no qualification: all kept
-    assert all(o["home_at_end"] and not o["stop_at_home"] for o in learned)
+    assert all(o["home_at_end"] and not o["stop_at_home"] for o in learned[:-1])
+    assert learned[-1]["skill"] == "lower" and learned[-1]["stop_at_home"]
 
     # as if killed after six skills: two skills unfinished, nothing of the high level yet
     b = tmp_path / "b"
@@ -190,7 +191,7 @@ def test_resume_refuses_a_run_started_with_other_defaults(tmp_path: Path) -> Non
     before = {p: p.read_bytes() for p in run.rglob("*") if p.is_file()}
     assert changed_defaults(run, load_run_config(run)) == ["orient.bonus", "orient.symmetry"]
     with pytest.raises(
-        RunFolderError, match=r"other defaults \(today orient.bonus, orient.symmetry resolve"
+        RunFolderError, match=r"other defaults \(orient.bonus, orient.symmetry: today they"
     ):
         run_pipeline(run, resume=True, quiet=True)
     assert {p: p.read_bytes() for p in run.rglob("*") if p.is_file()} == before  # .tmp too
@@ -224,6 +225,13 @@ def test_config_json_records_the_option_settings_and_gaits(
     monkeypatch.undo()
     monkeypatch.setattr(options, "LEARNED_DEFAULTS", {"home_at_end": False})
     assert resolve({}).to_dict()["resolved_options"]["lift"]["learned"]["home_at_end"] is False
+    lower = resolve({}).to_dict()["resolved_options"]["lower"]["learned"]
+    assert lower["stop_at_home"] and not lower["home_at_end"]  # lower leaves the grasp
+    # without qualification no gait is built: [option] values only the gaits refuse still work
+    short = resolve({"run": {"qualify_episodes": 0}, "option": {"max_steps": 2}}).to_dict()
+    assert short["resolved_options"]["lift"] == {
+        "learned": {**short["resolved_options"]["lift"]["learned"], "max_steps": 2}
+    }
 
 
 def _crash_after_checkpoint(

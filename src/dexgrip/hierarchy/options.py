@@ -13,7 +13,8 @@ termination rule. An option ends, whichever comes first:
 With ``home_at_end`` an option that ends (but for a drop or the goal) with the ball held and
 its commanded levels off the grasp levels first steps them back (:func:`homing_action`), so
 the next option starts where skills start; learned options do this by default
-(:data:`LEARNED_DEFAULTS`), gaits end their closed cycles at the grasp levels anyway.
+(:func:`learned_defaults`; not ``lower``), gaits end their closed cycles at the grasp levels
+anyway.
 
 Each option also has an *initiation set* (Sutton, Precup & Singh 1999): ``lift`` can start
 only while the ball is down, the z twists (``rotate_right``, ``rotate_left``) only while it is
@@ -111,7 +112,8 @@ class Option:
     Attributes:
         skill: the skill name (one of ``dexgrip.SKILLS``); also picks the action mapping.
         policy: the frozen low-level policy (an agent or :class:`HandCodedSkill`).
-        max_steps: low-level steps after which the option ends.
+        max_steps: low-level steps after which the option ends (``home_at_end`` may add a
+            few to step back to the grasp levels).
         min_steps: steps before a high-level state change may end it.
         until_state_change: end when the high-level state changes.
         quantum: the option may only end on a state change after a multiple of this many steps;
@@ -126,7 +128,9 @@ class Option:
         home_at_end: when the option ends with the ball held but its commanded levels away
             from the grasp levels (``max_steps`` ran out, or ``stop_at_home`` is off), it steps
             them back first (:func:`homing_action`, one level per actor and step; the steps
-            count as the option's), so the next option starts at the grasp levels.
+            count as the option's), so the next option starts at the grasp levels, or as
+            close to them as this skill's moves get (both fingers of a pair move at once, so
+            an offset another skill's lateral convention made may stay).
         observation: what the policy sees: ``"measured"`` (12 measured levels, the paper's
             state) or ``"both"`` (measured then commanded levels, 24 values).
         source: ``"agent"`` (a saved agent) or ``"hand_coded"``.
@@ -223,6 +227,14 @@ class Option:
 #: them to ``max_steps``, and the gaits after it then failed 6 of 400 rule-policy tasks
 #: (``docs/results.md``, "Options hand over at the grasp levels").
 LEARNED_DEFAULTS: dict[str, Any] = {"home_at_end": True}
+#: ... except ``lower``, whose job is to leave the grasp: a state change on the way down (high
+#: to medium) must not end it and grip again, so it keeps waiting for the grasp levels.
+LEARNED_LOWER_DEFAULTS: dict[str, Any] = {"stop_at_home": True}
+
+
+def learned_defaults(skill: str) -> dict[str, Any]:
+    """The option settings a learned ``skill`` gets unless told otherwise."""
+    return dict(LEARNED_LOWER_DEFAULTS if skill == "lower" else LEARNED_DEFAULTS)
 
 
 def default_initiation(skill: str) -> str:

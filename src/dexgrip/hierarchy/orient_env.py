@@ -152,7 +152,8 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
         kwargs = dict(skill_kwargs or {})
         self.skill_envs = [SkillEnv(s, backend=backend, **kwargs) for s in SKILLS]
         first = self.skill_envs[0]
-        #: commanded levels of the grasp posture, where skills start (``Option.stop_at_home``)
+        #: commanded levels of the grasp posture, where skills start (``Option.stop_at_home``,
+        #: ``Option.home_at_end``)
         home = backend.posture_targets("grasp")
         if home is None:  # a backend that cannot tell: ask it to take the posture once
             home = backend.reset("grasp").actor_targets

@@ -156,22 +156,25 @@ class PipelineConfig:
 
     def learned_option_kwargs(self, skill: str) -> dict[str, Any]:
         """The :class:`~dexgrip.hierarchy.Option` keywords of ``skill``'s learned option:
-        ``LEARNED_DEFAULTS``, then the skill's observation mode, then ``[option]``
+        ``learned_defaults(skill)``, then the skill's observation mode, then ``[option]``
         (``twist_initiation`` for the z twists only)."""
-        from dexgrip.hierarchy.options import LEARNED_DEFAULTS, option_overrides
+        from dexgrip.hierarchy.options import learned_defaults, option_overrides
 
         mode = str(self.skill_config(skill).observation)
         observation = {} if mode == "measured" else {"observation": mode}
-        return {**observation, **option_overrides(skill, {**LEARNED_DEFAULTS, **self.option})}
+        defaults = learned_defaults(skill)
+        return {**observation, **option_overrides(skill, {**defaults, **self.option})}
 
     def resolved_options(self) -> dict[str, dict[str, Any]]:
-        """Per skill, the settings of its hand-coded option (with its gait) and, for learned
-        skills, of its learned option, as this config builds them (``Option.settings``)."""
+        """Per skill, the settings of its hand-coded option (with its gait) where the run uses
+        the gaits (``skills = "hand-coded"``, or qualification's fallbacks), and of its learned
+        option for learned skills, as this config builds them (``Option.settings``)."""
         from dexgrip.hierarchy.options import Option, hand_coded_option
 
+        gaits = self.skills == "hand-coded" or self.qualify_episodes > 0
         out: dict[str, dict[str, Any]] = {}
         for s in SKILLS:
-            out[s] = {"hand_coded": hand_coded_option(s, **self.option).settings()}
+            out[s] = {"hand_coded": hand_coded_option(s, **self.option).settings()} if gaits else {}
             if self.skills == "learned":
                 kwargs = self.learned_option_kwargs(s)
                 mode = kwargs.pop("observation", "measured")  # checked when the run starts

@@ -91,12 +91,16 @@ Progress = Callable[..., Any]
 
 
 # --- config in the run folder ----------------------------------------------------------------
-def write_run_config(folder: RunFolder, cfg: PipelineConfig) -> None:
-    """``config.toml`` (re-runnable layer) and ``config.json`` (layer + everything resolved)."""
+def write_run_config(
+    folder: RunFolder, cfg: PipelineConfig, resolved: dict[str, Any] | None = None
+) -> None:
+    """``config.toml`` (re-runnable layer) and ``config.json`` (layer + everything resolved;
+    ``resolved``: ``cfg.to_dict()`` if the caller has it already)."""
     layer = cfg.layer()
     header = "dexgrip run config (resolved); rerun with: dexgrip run --config THIS_FILE"
     atomic_write_text(folder.path / "config.toml", dump_toml(layer, header))
-    atomic_write_json(folder.path / "config.json", {"layer": layer, "resolved": cfg.to_dict()})
+    resolved = cfg.to_dict() if resolved is None else resolved
+    atomic_write_json(folder.path / "config.json", {"layer": layer, "resolved": resolved})
 
 
 def load_run_config(path: str | os.PathLike[str]) -> PipelineConfig:
@@ -273,7 +277,6 @@ def check_skills_freezable(cfg: PipelineConfig) -> None:
     import tempfile
 
     from dexgrip.hierarchy import Option, OptionSet, OptionSetError
-    from dexgrip.hierarchy.options import option_overrides
     from dexgrip.training.skills import make_agent, make_skill_env
 
     seen: set[str] = set()
@@ -291,10 +294,11 @@ def check_skills_freezable(cfg: PipelineConfig) -> None:
             env.close()
         with tempfile.TemporaryDirectory() as tmp:
             try:
-                opts = [
-                    Option(k, agent, **_observation_kw(mode), **option_overrides(k, cfg.option))
-                    for k in SKILLS
-                ]
+                opts = []
+                for k in SKILLS:  # frozen as learned_option freezes them, in this mode
+                    kwargs = cfg.learned_option_kwargs(k)
+                    kwargs.pop("observation", None)
+                    opts.append(Option(k, agent, **_observation_kw(mode), **kwargs))
                 OptionSet(opts).save(tmp)
                 OptionSet.load(tmp)
             except (OptionSetError, TypeError, ValueError):
@@ -426,7 +430,7 @@ def freeze_options(folder: RunFolder, cfg: PipelineConfig) -> Any:
 
 
 def _qualified(folder: RunFolder, opts: Any, cfg: PipelineConfig) -> Any:
-    """Keep each learned skill only if it does as well as its gait in context
+    """Keep each learned skill only if it does better than its gait in context
     (:func:`dexgrip.hierarchy.qualify.qualify_options`); the report goes to
     ``options/qualification.json``.
 
@@ -713,8 +717,9 @@ def run_pipeline(
                 f" and {len(changed) - 4} more" if changed[4:] else ""
             )
             raise RunFolderError(
-                f"{folder.path} was started by a dexgrip with other defaults (today {shown} "
-                "resolve differently), so a resumed run would mix two configs; finish it with "
+                f"{folder.path} was started by a dexgrip with other defaults ({shown}: today "
+                "they resolve differently or did not exist then), so a resumed run would mix "
+                "two configs; finish it with "
                 "the version that started it, or start anew: dexgrip run --config "
                 f"{folder.path}/config.toml --out NEW_FOLDER"
             )
@@ -729,8 +734,9 @@ def run_pipeline(
             cfg = freezable_config(cfg, warn=lambda m: print(m, file=sys.stderr, flush=True))
         else:
             check_options(cfg)
+        resolved = cfg.to_dict()  # before the folder is touched: this builds every option
         folder.prepare(force=force)
-        write_run_config(folder, cfg)
+        write_run_config(folder, cfg, resolved)
         spent = 0.0
     folder.write_meta(command, "running", wall_seconds=spent)
     if on_start is not None:
