@@ -121,7 +121,7 @@ def test_homing_restores_the_grip_first_and_reaches_the_grasp_levels() -> None:
         levels = np.clip(levels + deltas[action], 0, N_LEVELS - 1)
         steps += 1
     assert steps == 2 and (levels == home).all()
-    # a level no action of this mapping can undo (one lateral of a twist pair): as close as it gets
+    # one finger of a pair off alone (finger 2's bend): no pair move undoes it, homing stops
     twist = ActionMapping("twist", "twist").deltas
     odd = _levels(lateral=(1, 1), lateral_3=(3, 1), bend=(2, 1), bend_4=(4, 0))
     while (action := homing_action(odd, home, twist)) is not None:
