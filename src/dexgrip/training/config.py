@@ -154,16 +154,16 @@ class PipelineConfig:
             out["resolved_options"] = self.resolved_options()
         return out
 
-    def learned_option_kwargs(self, skill: str) -> dict[str, Any]:
+    def learned_option_kwargs(self, skill: str, observation: str | None = None) -> dict[str, Any]:
         """The :class:`~dexgrip.hierarchy.Option` keywords of ``skill``'s learned option:
-        ``learned_defaults(skill)``, then the skill's observation mode, then ``[option]``
-        (``twist_initiation`` for the z twists only)."""
+        ``learned_defaults(skill)``, then the observation mode (``observation``, default the
+        skill's own), then ``[option]`` (``twist_initiation`` for the z twists only)."""
         from dexgrip.hierarchy.options import learned_defaults, option_overrides
 
-        mode = str(self.skill_config(skill).observation)
-        observation = {} if mode == "measured" else {"observation": mode}
+        mode = observation or str(self.skill_config(skill).observation)
+        kwargs = {} if mode == "measured" else {"observation": mode}
         defaults = learned_defaults(skill)
-        return {**observation, **option_overrides(skill, {**defaults, **self.option})}
+        return {**kwargs, **option_overrides(skill, {**defaults, **self.option})}
 
     def resolved_options(self) -> dict[str, dict[str, Any]]:
         """Per skill, the settings of its hand-coded option (with its gait) where the run uses
@@ -175,9 +175,9 @@ class PipelineConfig:
         out: dict[str, dict[str, Any]] = {}
         for s in SKILLS:
             out[s] = {"hand_coded": hand_coded_option(s, **self.option).settings()} if gaits else {}
-            if self.skills == "learned":
-                kwargs = self.learned_option_kwargs(s)
-                mode = kwargs.pop("observation", "measured")  # checked when the run starts
+            if self.skills == "learned":  # (the skill's own mode is checked when a run starts)
+                kwargs = self.learned_option_kwargs(s, observation="measured")
+                mode = str(self.skill_config(s).observation)
                 out[s]["learned"] = {**Option(s, None, **kwargs).settings(), "observation": mode}
         return out
 

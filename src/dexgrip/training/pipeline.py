@@ -219,9 +219,7 @@ def check_options(cfg: PipelineConfig) -> None:
     try:
         if cfg.skills == "learned":
             for s in SKILLS:  # (the observation mode is check_skills_freezable's)
-                kwargs = cfg.learned_option_kwargs(s)
-                kwargs.pop("observation", None)
-                Option(s, policy=None, **kwargs)
+                Option(s, policy=None, **cfg.learned_option_kwargs(s, observation="measured"))
         elif cfg.skills == "hand-coded":
             OptionSet.hand_coded(**term)
         else:
@@ -294,11 +292,10 @@ def check_skills_freezable(cfg: PipelineConfig) -> None:
             env.close()
         with tempfile.TemporaryDirectory() as tmp:
             try:
-                opts = []
-                for k in SKILLS:  # frozen as learned_option freezes them, in this mode
-                    kwargs = cfg.learned_option_kwargs(k)
-                    kwargs.pop("observation", None)
-                    opts.append(Option(k, agent, **_observation_kw(mode), **kwargs))
+                opts = [  # frozen as learned_option freezes them, in this mode
+                    Option(k, agent, **cfg.learned_option_kwargs(k, observation=mode))
+                    for k in SKILLS
+                ]
                 OptionSet(opts).save(tmp)
                 OptionSet.load(tmp)
             except (OptionSetError, TypeError, ValueError):
@@ -385,11 +382,6 @@ def train_skills_into(
         episodes.close()
         bar.close()
     return {s: records[s] for s in SKILLS}
-
-
-def _observation_kw(mode: str) -> dict[str, Any]:
-    """``observation=`` for :class:`Option` (only when not the measured default)."""
-    return {} if mode == "measured" else {"observation": mode}
 
 
 def learned_option(skills_dir: Path, skill: str, cfg: PipelineConfig) -> Any:
