@@ -181,7 +181,8 @@ def test_resume_refuses_a_run_started_with_other_defaults(tmp_path: Path) -> Non
     summary = run_pipeline(run, cfg, quiet=True, plots=False)
     assert summary["mirror_symmetry"]  # hand-coded options: the mirror applies
     assert changed_defaults(run, load_run_config(run)) == []
-    data = json.loads((run / "config.json").read_text())
+    original = (run / "config.json").read_text()
+    data = json.loads(original)
     del data["resolved"]["orient"]["symmetry"]
     data["resolved"]["orient"]["bonus"] = 0.0
     del data["layer"]["orient"]["symmetry"]
@@ -195,6 +196,10 @@ def test_resume_refuses_a_run_started_with_other_defaults(tmp_path: Path) -> Non
     ):
         run_pipeline(run, resume=True, quiet=True)
     assert {p: p.read_bytes() for p in run.rglob("*") if p.is_file()} == before  # .tmp too
+    (run / "config.json").write_text(original)  # today's defaults: the resume is accepted
+    again = run_pipeline(run, resume=True, quiet=True, plots=False)
+    assert again["success_rate"] == summary["success_rate"]
+    assert not any(run.rglob("*.tmp"))  # and only then are the crash's temporaries removed
 
 
 def test_config_json_records_the_option_settings_and_gaits(
