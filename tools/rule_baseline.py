@@ -26,7 +26,7 @@ from collections import Counter
 import numpy as np
 
 from dexgrip.constants import SKILLS
-from dexgrip.hierarchy import OptionSet, OrientEnv, hand_coded_option
+from dexgrip.hierarchy import Option, OptionSet, OrientEnv, hand_coded_option
 from dexgrip.hierarchy.rule import QuadrantRulePolicy
 
 TILTS = {1, 2, 3, 4}
@@ -50,16 +50,13 @@ def _options(args: argparse.Namespace) -> OptionSet:
     unknown = gaits - set(SKILLS)
     if unknown:
         raise SystemExit(f"--gaits: unknown skills {sorted(unknown)}; choose from {SKILLS}")
-    return OptionSet(
-        [
-            hand_coded_option(o.skill)
-            if o.skill in gaits
-            else dataclasses.replace(o, **changes)
-            if o.source == "agent"
-            else o
-            for o in options
-        ]
-    )
+
+    def chosen(option: Option) -> Option:
+        if option.skill in gaits:
+            return hand_coded_option(option.skill)
+        return dataclasses.replace(option, **changes) if option.source == "agent" else option
+
+    return OptionSet([chosen(o) for o in options])
 
 
 def main() -> None:

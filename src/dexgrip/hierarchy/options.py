@@ -64,17 +64,6 @@ TWIST_SKILLS = ("rotate_right", "rotate_left")
 #: The initiation sets ``twist_initiation`` may give the twists.
 TWIST_INITIATION_SETS = ("top", "held", "any")
 OBSERVATIONS = ("measured", "both")
-#: Option settings recorded in the manifest.
-_TERMINATION_KEYS = (
-    "max_steps",
-    "min_steps",
-    "until_state_change",
-    "quantum",
-    "initiation",
-    "stop_at_home",
-    "home_at_end",
-    "observation",
-)
 MANIFEST_FORMAT = "dexgrip.optionset"
 MANIFEST_VERSION = 1
 
@@ -220,6 +209,12 @@ class Option:
         return int(self.policy.act(obs, greedy=True))
 
 
+#: Option settings recorded in the manifest (and read back): every field but these three.
+_TERMINATION_KEYS = tuple(
+    f.name for f in fields(Option) if f.name not in ("skill", "policy", "source")
+)
+
+
 #: Settings of an option around a learned skill unless told otherwise
 #: (``dexgrip.training.pipeline.learned_option``): it hands over at a high-level state change
 #: and steps its fingers back to the grasp levels first. Measured: waiting for the policy to
@@ -356,20 +351,7 @@ class OptionSet(Sequence[Option]):
         folder.mkdir(parents=True, exist_ok=True)
         entries = []
         for option in self._options:
-            entry: dict[str, Any] = {
-                "skill": option.skill,
-                "source": option.source,
-                "max_steps": option.max_steps,
-                "min_steps": option.min_steps,
-                "until_state_change": option.until_state_change,
-                "quantum": option.quantum,
-                "initiation": option.initiation,
-                "stop_at_home": option.stop_at_home,
-                "home_at_end": option.home_at_end,
-                "observation": option.observation,
-            }
-            if option.source == "hand_coded":
-                entry["gait"] = _gait_record(option.policy)
+            entry = option.settings()  # a gait's record included
             if option.source == "agent":
                 target = folder / f"{option.skill}.npz"
                 existing = self.files.get(option.skill)
