@@ -1,16 +1,17 @@
 <!--
-  The ball: a 40 mm radius, 100 g sphere with an IMU at its centre, a logo (the target point)
-  on its surface at the ball's +z pole and a heading mark on its +x side that fixes the
-  logo's orientation. Included by the scenes inside a body that carries the free joint.
+  The ball: a 40 mm radius hollow sphere (a 2 mm polyamide shell) with an IMU, a battery and a
+  Bluetooth module inside, 100 g in all (docs/model.md); a logo (the target point) on its
+  surface at the ball's +z pole and a heading mark on its +x side that fixes the logo's
+  orientation. Its mass and inertia come from the <inertial> element alone: every geom is
+  massless. Included by the scenes inside a body that carries the free joint.
 -->
 <mujoco model="imu_ball">
   <default>
     <default class="ball">
-      <geom contype="0" conaffinity="0" group="2"/>
+      <geom contype="0" conaffinity="0" group="2" mass="0"/>
       <default class="ball_collision">
         <geom type="sphere" size="0.04" contype="1" conaffinity="1" group="3" condim="4"
-              friction="1.0 0.02 0.0001" density="0" mass="0.1" solref="0.004 1"
-              solimp="0.95 0.99 0.001"/>
+              friction="1.0 0.003 0.0001" solref="0.008 1" solimp="0.95 0.99 0.001"/>
       </default>
     </default>
   </default>
@@ -24,6 +25,8 @@
   <worldbody>
     <body name="ball" pos="0 0 0.1" childclass="ball">
       <freejoint name="ball_free"/>
+      <!-- shell 38 g (2/3 m r^2) + 62 g of electronics near the centre: 5.3e-5 kg m^2 -->
+      <inertial pos="0 0 0" mass="0.1" diaginertia="5.3e-5 5.3e-5 5.3e-5"/>
       <geom name="ball_visual" type="sphere" size="0.0398" material="ball"/>
       <geom name="ball_collision" class="ball_collision"/>
       <geom name="logo_visual" type="cylinder" size="0.012 0.0012" pos="0 0 0.0392" material="logo"/>

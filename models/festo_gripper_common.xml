@@ -32,11 +32,11 @@
       </default>
       <default class="collision">
         <geom contype="1" conaffinity="1" group="3" rgba="0.5 0.5 0.9 0.5" condim="3"
-              friction="0.6 0.005 0.0001" solref="0.004 1" solimp="0.95 0.99 0.001"/>
+              friction="0.6 0.005 0.0001" solref="0.008 1" solimp="0.95 0.99 0.001"/>
         <default class="tip">
           <!-- Soft silicone tip: compliant contact, high friction, torsional friction
                (condim 4) so the ball can be twisted as well as rolled. -->
-          <geom type="sphere" size="0.011" condim="4" friction="1.0 0.02 0.0001"
+          <geom type="sphere" size="0.011" condim="4" friction="1.0 0.003 0.0001"
                 solref="0.01 1" solimp="0.9 0.95 0.003" priority="1" material="silicone"
                 rgba="0.1 0.1 0.1 1"/>
         </default>

@@ -81,11 +81,9 @@ def upright() -> list[str]:
     rest = s.keyframe("rest")
     for _ in range(4):
         s.move("bend", +1)  # bend first: tips go under the ball's equator
-    for _ in range(4):
+    for _ in range(3):
         s.move("swing", +1)  # then forward: the tips wedge under the ball and lift it
-    s.hold(10)
-    s.move("swing", -1)  # back to the middle of the grid: room to move both ways
-    s.move("bend", -1, periods=10)
+    s.move("bend", -1, periods=10)  # the lift gait's last move: levels 2/3/3, room both ways
     s.hold(15)
     return [rest, s.keyframe("grasp")]
 

@@ -35,10 +35,27 @@ def test_quick_fig6_writes_csv_and_png(tmp_path) -> None:
         curves.setdefault(r["features"] + ":" + r["algorithm"], []).append(
             float(r["reward_per_step"])
         )
-    # A real but cheap threshold: the paper's tile coder's last block beats the random policy's
-    # mean over the same 12 episodes (seed 0: about 3.3 against 1.0).
-    random_mean = float(np.mean(curves["none:Random"]))
-    assert curves["tiles_all:LinearSarsaLambda"][-1] > random_mean
+    assert len(curves["tiles_all:LinearSarsaLambda"]) == 2
+
+
+def test_quick_fig6_tile_coding_beats_random_over_seeds(tmp_path) -> None:
+    """A real but cheap threshold: over the first three seeds, the paper's tile coder's last
+    block beats the random policy's mean over the same 12 episodes. One seed's 12 episodes
+    are too few to tell them apart (the seeds' own results scatter by several reward per
+    step), so the test averages the first three seeds, not a chosen one."""
+    pytest.importorskip("matplotlib")
+    learned, random = [], []
+    for seed in range(3):
+        paths = run_fig6(
+            tmp_path / f"s{seed}", episodes=12, seed=seed, quick=True, block=6, workers=1
+        )
+        with paths["csv"].open(newline="") as fh:
+            rows = list(csv.DictReader(fh))
+        tiles = [float(r["reward_per_step"]) for r in rows if r["features"] == "tiles_all"]
+        none = [float(r["reward_per_step"]) for r in rows if r["algorithm"] == "Random"]
+        learned.append(tiles[-1])
+        random.append(float(np.mean(none)))
+    assert np.mean(learned) > np.mean(random)
 
 
 def test_fig6_rejects_bad_input(tmp_path) -> None:

@@ -65,9 +65,23 @@ def test_success_needs_ball_held() -> None:
     assert not OBS.success(OBS.observe(0.07, (0, 0, 0)))
     tilted = (math.radians(16), 0, 0)
     assert not OBS.success(OBS.observe(0.09, tilted))
+    # a reading inside the tolerance but not the margin inside it is no success: sensor
+    # errors up to the margin cannot declare a goal the ball truly misses
     near = OBS.observe(0.09, (math.radians(14), 0, 0))
-    assert OBS.success(near) and near.orientation != "top_ok"  # goal reached, state band tighter
-    assert OBS.success(OBS.observe(0.09, (0, 0, math.radians(29))))
+    assert not OBS.success(near) and near.orientation != "top_ok"
+    assert not OBS.success(OBS.observe(0.09, (0, 0, math.radians(29))))
+    assert OBS.success(OBS.observe(0.09, (math.radians(9.9), 0, math.radians(24.9))))
+    kept = OBS.observe(0.09, (math.radians(14), 0, 0), previous=OBS.observe(0.09, (0, 0, 0)))
+    assert OBS.success(kept)  # once entered, the state holds to the tolerance
+    assert OBS.within_tolerances(75.1, 29.9) and not OBS.within_tolerances(74.9, 0.0)
+
+
+def test_held_ball_goes_down_only_below_the_height_margin() -> None:
+    obs = HighLevelObserver(height_margin=0.003)
+    held = obs.observe(0.09, (0, 0, 0))
+    assert obs.observe(0.0815, (0, 0, 0), previous=held).held  # IR noise below gamma
+    assert not obs.observe(0.0795, (0, 0, 0), previous=held).held
+    assert not obs.observe(0.0815, (0, 0, 0)).held  # a ball not held yet needs gamma
 
 
 def test_quadrant_boundaries_are_diagonals() -> None:

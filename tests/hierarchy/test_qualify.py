@@ -25,7 +25,8 @@ def test_a_skill_that_drops_the_ball_is_replaced_by_its_gait() -> None:
     options = [hand_coded_option(s) for s in dexgrip.SKILLS]
     i = dexgrip.SKILLS.index("rotate_x_pos")
     options[i] = Option("rotate_x_pos", OpenHand(), max_steps=4)
-    chosen, report = qualify_options(OptionSet(options), episodes=2, seed=3)
+    # seed 7: starts whose rule policy uses rotate_x_pos
+    chosen, report = qualify_options(OptionSet(options), episodes=2, seed=7)
     assert [r.skill for r in report] == ["rotate_x_pos"]
     assert not report[0].kept_learned and report[0].learned_drops > 0
     assert chosen[i].source == "hand_coded"

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import mujoco
 import numpy as np
@@ -12,7 +12,9 @@ from numpy.typing import ArrayLike, NDArray
 from dexgrip import constants as C
 from dexgrip._paths import model_path
 from dexgrip.backends.base import Backend, GripperState, GroundTruth
-from dexgrip.rotations import quat_multiply, quat_to_euler
+from dexgrip.backends.randomization import PhysicsSample
+from dexgrip.backends.sensors import SensorModel, SensorProfile, sensor_profile
+from dexgrip.rotations import quat_to_euler
 
 
 @dataclass(frozen=True)
@@ -42,8 +44,19 @@ class SensorNoise:
     def enabled(self) -> bool:
         return any(v > 0.0 for v in vars(self).values())
 
+    def profile(self) -> SensorProfile:
+        """The same white noise as a :class:`SensorProfile` (no latency, bias or drift)."""
+        return SensorProfile(
+            encoder_noise=self.encoder,
+            ir_noise=self.height,
+            imu_noise=self.imu_angle,
+            gyro_noise=self.gyro,
+            accel_noise=self.accel,
+        )
 
-#: A plausible noise level for the real sensors (encoder ~0.3 deg, IR ~1 mm, IMU ~1 deg).
+
+#: White noise only (encoder ~0.3 deg, IR ~1 mm, IMU ~1 deg); see also the ``realistic``
+#: :data:`~dexgrip.backends.sensors.SENSOR_PROFILES` entry, which adds latency, bias and drift.
 REALISTIC_NOISE = SensorNoise(encoder=0.005, height=0.001, imu_angle=0.017, gyro=0.01, accel=0.05)
 
 
@@ -56,8 +69,10 @@ class MujocoBackend(Backend):
             actuator time constants, so a commanded level is reached before the next command).
         substeps: physics steps per control period; default ``control_period / timestep``.
             Giving both sets the timestep to ``control_period / substeps``.
-        noise: sensor noise (default: off).
-        seed: seed of the noise generator.
+        noise: white sensor noise (default: off); a shorthand for a ``sensors`` profile.
+        sensors: a sensor profile: ``"ideal"`` (default), ``"realistic"``, a
+            :class:`~dexgrip.backends.sensors.SensorProfile` or a dict of its fields.
+        seed: seed of the sensor and disturbance generator.
         model_file: an MJCF file to load instead of a shipped scene (same names required).
 
     The simulator's ``model`` and ``data`` are public for tests and diagnostics only; envs use
@@ -66,6 +81,7 @@ class MujocoBackend(Backend):
 
     supports_rendering = True
     supports_ground_truth = True
+    supports_randomization = True
 
     def __init__(
         self,
@@ -74,6 +90,7 @@ class MujocoBackend(Backend):
         control_period: float = 0.2,
         substeps: int | None = None,
         noise: SensorNoise | None = None,
+        sensors: str | SensorProfile | dict | None = None,
         seed: int | None = None,
         model_file: str | None = None,
     ) -> None:
@@ -98,9 +115,17 @@ class MujocoBackend(Backend):
             self.model.opt.timestep = control_period / substeps
         self.substeps = int(substeps)
         self.control_period = float(control_period)
+        if noise is not None and sensors is not None:
+            raise ValueError("pass noise= or sensors=, not both (noise is a white-noise profile)")
         self.noise = noise or SensorNoise()
+        self.sensor_profile = noise.profile() if noise is not None else sensor_profile(sensors)
         self._rng = np.random.default_rng(seed)
+        self._sensors = SensorModel(self.sensor_profile, self._rng)
         self._lookup()
+        self._nominal = self._nominal_physics()
+        self.physics = PhysicsSample()
+        self._push_steps = 0  # physics steps left of the current push
+        self._push = np.zeros(3)
         self._renderer: mujoco.Renderer | None = None
         self._step = 0
         self._targets = np.zeros(C.N_ACTORS)
@@ -173,11 +198,23 @@ class MujocoBackend(Backend):
             if q.shape != (4,) or not np.isfinite(q).all() or np.linalg.norm(q) < 1e-9:
                 raise ValueError(f"ball_quat must be a finite non-zero (w, x, y, z), got {q}")
             self.data.qpos[self._ball_qadr + 3 : self._ball_qadr + 7] = q / np.linalg.norm(q)
+        if posture == "rest":  # a drawn ball radius: the ball rests on its support, not in it
+            self.data.qpos[self._ball_qadr + 2] += self._radius_change()
         if self.model.na and not np.isfinite(self.data.act).all():  # a keyframe without act
             self.data.act[:] = self.data.ctrl[self.model.actuator_actadr >= 0]
         mujoco.mj_forward(self.model, self.data)
         self._targets = self.data.ctrl[self._actuator_ids].copy()
         self._step = 0
+        self.data.xfrc_applied[self._ball_body] = 0.0
+        self._push_steps = 0
+        sd = self.data.sensordata
+        self._sensors.begin(
+            self._rng,
+            float(self.data.time),
+            sd[self._imu_quat],
+            sd[self._imu_gyro],
+            sd[self._imu_accel],
+        )
         return self.read()
 
     def command(self, targets: ArrayLike) -> NDArray[np.float64]:
@@ -187,25 +224,88 @@ class MujocoBackend(Backend):
         return clipped.copy()
 
     def advance(self) -> GripperState:
-        mujoco.mj_step(self.model, self.data, nstep=self.substeps)
+        chunk = self._imu_steps()
+        if chunk >= self.substeps and self.physics.push_rate == 0:
+            mujoco.mj_step(self.model, self.data, nstep=self.substeps)
+        else:
+            self._advance_in_chunks(max(1, min(chunk, self.substeps)))
         self._step += 1
         return self.read()
 
+    def _imu_steps(self) -> int:
+        """Physics steps between two IMU samples (``substeps`` or more: one per read)."""
+        interval = self._sensors.sample_interval
+        if interval == 0:
+            return self.substeps
+        return max(1, round(interval / self.model.opt.timestep))
+
+    def _advance_in_chunks(self, chunk: int) -> None:
+        """One control period, sampling the IMU every ``chunk`` steps and applying pushes."""
+        push_at = self._draw_push_start()
+        sd = self.data.sensordata
+        step = 0
+        while step < self.substeps:
+            n = min(chunk - step % chunk, self.substeps - step)
+            if push_at is not None and step <= push_at < step + n:
+                n = max(push_at - step, 0) or n
+                if step == push_at:
+                    self._start_push()
+            if self._push_steps > 0:
+                n = min(n, self._push_steps)
+                self.data.xfrc_applied[self._ball_body, :3] = self._push
+                self._push_steps -= n
+            mujoco.mj_step(self.model, self.data, nstep=n)
+            self.data.xfrc_applied[self._ball_body, :3] = 0.0
+            step += n
+            if self._sensors.sample_interval and step % chunk == 0:
+                self._sensors.record_imu(
+                    float(self.data.time),
+                    sd[self._imu_quat],
+                    sd[self._imu_gyro],
+                    sd[self._imu_accel],
+                )
+
+    def _start_push(self) -> None:
+        """A push of ``push_force`` N in a uniformly random direction for ``push_duration`` s."""
+        duration = self.physics.push_duration / self.model.opt.timestep
+        self._push_steps = max(1, round(duration))
+        direction = self._rng.normal(size=3)
+        self._push = self.physics.push_force * direction / np.linalg.norm(direction)
+
+    def _draw_push_start(self) -> int | None:
+        """Physics step of this period at which a push starts (None: no push)."""
+        rate = self.physics.push_rate
+        if rate == 0 or self._rng.random() >= 1.0 - math.exp(-rate * self.control_period):
+            return None
+        return int(self._rng.integers(self.substeps))
+
     def read(self) -> GripperState:
         sd = self.data.sensordata
-        positions = sd[self._encoder].copy()
+        t = float(self.data.time)
         height = float(sd[self._height][0])
         if height < 0:  # nothing in front of the sensor within its range
             height = self._height_cutoff
-        quat = sd[self._imu_quat].copy()
-        gyro = sd[self._imu_gyro].copy()
-        accel = sd[self._imu_accel].copy()
-        if self.noise.enabled:
-            positions, height, quat, gyro, accel = self._add_noise(
-                positions, height, quat, gyro, accel
+        if self.sensor_profile.ideal:
+            positions = sd[self._encoder].copy()
+            quat = sd[self._imu_quat].copy()
+            gyro = sd[self._imu_gyro].copy()
+            accel = sd[self._imu_accel].copy()
+            imu_time = t
+        else:
+            positions = self._sensors.encoder_reading(sd[self._encoder].copy())
+            height = self._sensors.height_reading(height, self._height_cutoff)
+            if not self._sensors.sample_interval:  # no radio model: sample at every read
+                self._sensors.record_imu(
+                    t, sd[self._imu_quat], sd[self._imu_gyro], sd[self._imu_accel]
+                )
+            sample = self._sensors.imu_reading(t)
+            quat, gyro, accel, imu_time = (
+                sample.quat.copy(),
+                sample.gyro.copy(),
+                sample.accel.copy(),
+                sample.time,
             )
         quat /= np.linalg.norm(quat)
-        t = float(self.data.time)
         return GripperState(
             actor_positions=positions,
             actor_targets=self._targets.copy(),
@@ -215,7 +315,7 @@ class MujocoBackend(Backend):
             gyro=gyro,
             accel=accel,
             time=t,
-            imu_time=t,
+            imu_time=imu_time,
             step=self._step,
         )
 
@@ -224,6 +324,70 @@ class MujocoBackend(Backend):
             self._renderer.close()
             self._renderer = None
         self._closed = True
+
+    # --- domain randomisation ---------------------------------------------------------------
+    def randomize(self, sample: PhysicsSample | None) -> None:
+        """Give the model one drawn gripper (None: the nominal one) until the next call.
+
+        Takes effect at the next :meth:`reset`, which every env calls right after this.
+        """
+        sample = PhysicsSample() if sample is None else sample
+        m, nom = self.model, self._nominal
+        tips = self._tip_list
+        m.geom_friction[tips, 0] = nom["tip_friction"][:, 0] * sample.tip_friction
+        m.geom_friction[tips, 1] = nom["tip_friction"][:, 1] * sample.tip_torsion
+        mass = nom["ball_mass"] if sample.ball_mass is None else sample.ball_mass
+        m.body_mass[self._ball_body] = mass
+        m.body_inertia[self._ball_body] = nom["ball_inertia"] * (mass / nom["ball_mass"])
+        m.body_ipos[self._ball_body] = nom["ball_ipos"] + np.asarray(sample.ball_com_offset)
+        radius = nom["ball_radius"] if sample.ball_radius is None else sample.ball_radius
+        m.geom_size[self._ball_geom, 0] = radius
+        m.geom_rbound[self._ball_geom] = radius
+        m.geom_aabb[self._ball_geom, 3:] = radius
+        acts = self._actuator_ids
+        kp = nom["kp"] * np.asarray(sample.actuator_stiffness)
+        m.actuator_gainprm[acts, 0] = kp
+        m.actuator_biasprm[acts, 1] = -kp
+        m.actuator_forcerange[acts] = nom["forcerange"] * np.asarray(sample.actuator_force)[:, None]
+        m.actuator_dynprm[acts, 0] = nom["timeconst"] * np.asarray(sample.actuator_lag)
+        m.dof_damping[self._actor_dofs] = nom["damping"] * np.asarray(sample.joint_damping)
+        period = nom["control_period"] if sample.control_period is None else sample.control_period
+        self.substeps = max(1, round(period / m.opt.timestep))
+        self.control_period = self.substeps * float(m.opt.timestep)
+        profile = self.sensor_profile.scaled(sample.sensor_scale)
+        if sample.imu_latency is not None and profile.imu_rate > 0:
+            profile = replace(profile, imu_latency=sample.imu_latency)
+        self._sensors.profile = profile
+        mujoco.mj_setConst(m, self.data)
+        self.physics = sample
+
+    def _nominal_physics(self) -> dict:
+        """The loaded model's values of everything :meth:`randomize` changes."""
+        m = self.model
+        self._tip_list = np.array(sorted(self._tip_geoms))
+        self._actor_dofs = np.array(
+            [m.jnt_dofadr[_id(m, mujoco.mjtObj.mjOBJ_JOINT, n)] for n in C.ACTOR_NAMES]
+        )
+        acts = self._actuator_ids
+        # a drawn centre of mass moves the ball's inertial frame off its body frame
+        m.body_simple[self._ball_body] = 0
+        m.body_sameframe[self._ball_body] = 0
+        return {
+            "tip_friction": m.geom_friction[self._tip_list, :2].copy(),
+            "ball_mass": float(m.body_mass[self._ball_body]),
+            "ball_inertia": m.body_inertia[self._ball_body].copy(),
+            "ball_ipos": m.body_ipos[self._ball_body].copy(),
+            "ball_radius": float(m.geom_size[self._ball_geom, 0]),
+            "kp": m.actuator_gainprm[acts, 0].copy(),
+            "forcerange": m.actuator_forcerange[acts].copy(),
+            "timeconst": m.actuator_dynprm[acts, 0].copy(),
+            "damping": m.dof_damping[self._actor_dofs].copy(),
+            "control_period": self.control_period,
+        }
+
+    def _radius_change(self) -> float:
+        """Drawn minus nominal ball radius, m."""
+        return float(self.model.geom_size[self._ball_geom, 0]) - self._nominal["ball_radius"]
 
     # --- optional capabilities ------------------------------------------------------------
     def posture_targets(self, posture: str) -> NDArray[np.float64]:
@@ -278,21 +442,6 @@ class MujocoBackend(Backend):
         return out
 
     # --- internals ------------------------------------------------------------------------
-    def _add_noise(self, positions, height, quat, gyro, accel):
-        n, rng = self.noise, self._rng
-        positions = positions + rng.normal(0.0, n.encoder, positions.shape)
-        height = height + float(rng.normal(0.0, n.height))
-        if n.imu_angle > 0:
-            axis_angle = rng.normal(0.0, n.imu_angle, 3)
-            angle = float(np.linalg.norm(axis_angle))
-            if angle > 0:
-                dq = np.concatenate(
-                    ([math.cos(angle / 2)], math.sin(angle / 2) * axis_angle / angle)
-                )
-                quat = quat_multiply(dq, quat)
-        gyro = gyro + rng.normal(0.0, n.gyro, 3)
-        accel = accel + rng.normal(0.0, n.accel, 3)
-        return positions, height, quat, gyro, accel
 
 
 def _id(model: mujoco.MjModel, kind: mujoco.mjtObj, name: str) -> int:

@@ -10,6 +10,8 @@ import numpy as np
 from gymnasium import spaces
 
 from dexgrip.backends.base import Backend, GripperState
+from dexgrip.backends.randomization import PhysicsRanges, physics_ranges
+from dexgrip.backends.sensors import SensorProfile
 from dexgrip.constants import N_ACTORS
 from dexgrip.envs.actions import LATERAL_MODES, N_ACTIONS, ActionMapping
 from dexgrip.envs.levels import N_LEVELS, LevelGrid
@@ -76,10 +78,13 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
 
     ## Episode End
 
-    Terminates when the ball drops: height falls below ``gamma`` after it was held (held from
-    the start for all skills but ``lift``), or the IR sensor stops seeing it in the hand
-    (height above ``max_height``, e.g. the ball fell off sideways). ``lower`` terminates when
-    the ball is down on its seat (height <= ``bottom_height``), a success unless it fell.
+    Terminates when the ball drops: height falls below ``gamma - drop_margin`` after it was
+    held (held from the start for all skills but ``lift``; the margin keeps IR noise from
+    turning a held ball into a drop), or the IR sensor stops seeing it in the hand (height
+    above ``max_height``, e.g. the ball fell off sideways). With ``randomize``, each reset
+    draws a new gripper from the env's ``np_random``; its values are in ``info["physics"]``.
+    ``lower`` terminates when the ball is down on its seat (height <= ``bottom_height``), a
+    success unless it fell.
     Truncates after ``max_episode_steps`` (registration default 100).
 
     ## Arguments
@@ -94,12 +99,17 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
     | ``bottom_height`` | 0.078 m | IR height at or below which the ball touches the seat |
     | ``max_descent`` | 0.010 m | fastest descent per step that ``lower`` counts as controlled |
     | ``max_height`` | 0.13 m | above this the IR sensor no longer sees the ball in the hand: lost |
+    | ``drop_margin`` | 0.003 m | a held ball is dropped below ``gamma - drop_margin`` |
+    | ``sensors`` | ``"ideal"`` | sensor profile of the env's own ``MujocoBackend`` |
+    | ``randomize`` | None | ``True``, a dict or ``PhysicsRanges``: a new gripper per reset |
     | ``lateral_modes`` | skill default | ``(pair1, pair2)``, each ``"twist"`` or ``"shift"`` |
     | ``render_mode`` | None | ``"rgb_array"`` or ``"human"`` |
 
     ## Version History
 
-    * v0: initial version.
+    * v0: initial version; the drop margin, sensor profiles and randomisation keep its
+      semantics under ideal sensors (a held ball between ``gamma - drop_margin`` and
+      ``gamma`` is no longer a drop).
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array", "human"], "render_fps": 5}
@@ -115,7 +125,10 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
         bottom_height: float = 0.078,
         max_descent: float = 0.010,
         max_height: float = 0.13,
+        drop_margin: float = 0.003,
         lateral_modes: tuple[str, str] | None = None,
+        sensors: str | SensorProfile | dict[str, Any] | None = None,
+        randomize: bool | str | dict[str, Any] | PhysicsRanges | None = None,
         render_mode: str | None = None,
         render_size: tuple[int, int] = (480, 360),
     ) -> None:
@@ -129,6 +142,7 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
             ("bottom_height", bottom_height),
             ("max_descent", max_descent),
             ("max_height", max_height),
+            ("drop_margin", drop_margin),
         ):
             if not (isinstance(value, (int, float)) and math.isfinite(value)):
                 raise ValueError(f"{name}={value!r} must be a finite number")
@@ -137,6 +151,11 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
                 f"need gamma > 0, bottom_height > 0, max_descent > 0 and epsilon >= 0; got "
                 f"gamma={gamma}, bottom_height={bottom_height}, max_descent={max_descent}, "
                 f"epsilon={epsilon}"
+            )
+        if not 0 <= drop_margin < gamma - bottom_height:
+            raise ValueError(
+                f"drop_margin={drop_margin} must be in [0, gamma - bottom_height = "
+                f"{gamma - bottom_height:.4f}) m"
             )
         if not bottom_height < gamma < max_height:
             raise ValueError(
@@ -159,13 +178,22 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
         self.bottom_height = float(bottom_height)
         self.max_descent = float(max_descent)
         self.max_height = float(max_height)
+        self.drop_margin = float(drop_margin)
+        self.randomize = physics_ranges(randomize)
         self.render_mode = render_mode
         self.render_size = render_size
         self._owns_backend = backend is None
         if backend is None:
             from dexgrip.backends.mujoco_backend import MujocoBackend
 
-            backend = MujocoBackend()
+            backend = MujocoBackend(sensors=sensors)
+        elif sensors is not None:
+            raise ValueError("sensors= configures the env's own backend; pass it to your backend")
+        if self.randomize is not None and not getattr(backend, "supports_randomization", False):
+            raise ValueError(
+                f"{type(backend).__name__} cannot be randomised (the real gripper is its own "
+                "randomisation); drop randomize="
+            )
         self.backend = backend
         self.grid = LevelGrid(np.asarray(backend.actor_low), np.asarray(backend.actor_high))
         self._axis = None if self.spec_.axis is None else np.asarray(self.spec_.axis)
@@ -200,6 +228,7 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
         quat = options.get("ball_quat")
         if quat is None:
             quat = random_quat(self.np_random)
+        physics = self._draw_physics()
         for attempt in range(11):
             backend_seed = int(self.np_random.integers(2**31 - 1))
             state = self.backend.reset(posture, ball_quat=quat, seed=backend_seed)
@@ -208,12 +237,23 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
             for _ in range(n):
                 self._apply(int(self.np_random.integers(N_ACTIONS)))
                 state = self.backend.advance()
-                if self._held and not self._in_hand(state.ball_height):
+                if self._held and self._lost_grip(state.ball_height):
                     break
             else:
                 break
         self._begin(state)
-        return self._observe(state), self._info(state, 0.0, {}, dropped=False)
+        info = self._info(state, 0.0, {}, dropped=False)
+        if physics is not None:
+            info["physics"] = physics
+        return self._observe(state), info
+
+    def _draw_physics(self) -> dict[str, Any] | None:
+        """Draw this episode's gripper from ``randomize`` and give it to the backend."""
+        if self.randomize is None:
+            return None
+        sample = self.randomize.sample(self.np_random)
+        self.backend.randomize(sample)  # type: ignore[attr-defined]
+        return sample.to_dict()
 
     def continue_episode(self) -> tuple[np.ndarray, dict[str, Any]]:
         """Start an episode from wherever the backend is now, without resetting it.
@@ -234,6 +274,10 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
     def _in_hand(self, height: float) -> bool:
         """The IR height says the ball is lifted and still in the hand."""
         return self.gamma <= height <= self.max_height
+
+    def _lost_grip(self, height: float) -> bool:
+        """The IR height says a held ball has left the hand (below the margin, or unseen)."""
+        return height < self.gamma - self.drop_margin or height > self.max_height
 
     def _apply(self, action: int) -> None:
         """Move the commanded levels by ``action`` and send them (no waiting)."""
@@ -310,7 +354,7 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
             }
             done = fell or height <= self.bottom_height
             return terms, angle, fell, done
-        dropped = self._held and not lifted
+        dropped = self._held and self._lost_grip(height)
         if lifted:
             self._held = True
             progress = angle if kind == "rotate" else 1000.0 * (height - prev.ball_height)

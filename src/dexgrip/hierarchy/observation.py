@@ -26,12 +26,15 @@ tilt wastes a cycle. 10 deg saves the hand-coded high level 2 low-level actions 
 200 starts) but not the learned one (12 seeds: median 63.25 against 63.5, fewer seeds finding
 the rule policy), so it is not the default (docs/results.md).
 
-State index = ``height * 11 + orientation``: 33 states. The goal (success) is the target within
-``top_tolerance`` of the top and the heading within ``heading_tolerance``, with the ball held.
-The on-top and heading-ok states have hysteresis (a Schmitt trigger): they are entered only
-``margin`` degrees inside the goal's tolerance and left only outside it. An option that ends
-on a state change then stops well inside the goal region, and the next option's first wobble
-(a z twist tilts the ball by ~4 deg) does not throw the target out of the state again.
+State index = ``height * 11 + orientation``: 33 states. The on-top and heading-ok states have
+hysteresis (a Schmitt trigger): they are entered only ``margin`` degrees inside the goal's
+tolerance and left only outside it. An option that ends on a state change then stops well
+inside the goal region, and the next option's first wobble (a z twist tilts the ball by a few
+degrees) does not throw the target out of the state again. The goal (success) is the
+``top_ok`` state with the ball held: the reading must be ``margin`` degrees inside both
+tolerances, so sensor noise, IMU latency and yaw drift smaller than the margin cannot declare
+a success whose true orientation is outside the tolerances. The height has hysteresis too: a
+held ball counts as ``down`` only below ``gamma - height_margin``.
 """
 
 from __future__ import annotations
@@ -100,6 +103,8 @@ class HighLevelObserver:
             inside the goal tolerances and left at the tolerances.
         quadrant_margin: hysteresis (deg) of the quadrants: the target stays in its quadrant
             until its azimuth is this far past the diagonal boundary (0: none; < 45).
+        height_margin: hysteresis (m) of the height: a held ball is ``down`` only below
+            ``gamma - height_margin``.
     """
 
     gamma: float = 0.083
@@ -109,6 +114,7 @@ class HighLevelObserver:
     heading: float = 0.0
     margin: float = 5.0
     quadrant_margin: float = 0.0
+    height_margin: float = 0.0
 
     def __post_init__(self) -> None:
         if not (0 < self.gamma < self.high_height):
@@ -119,6 +125,8 @@ class HighLevelObserver:
                 raise ValueError(f"{name}={value} must be in (margin={self.margin}, 180) degrees")
         if self.margin < 0:
             raise ValueError(f"margin={self.margin} must be >= 0 degrees")
+        if not (0 <= self.height_margin < self.gamma):
+            raise ValueError(f"height_margin={self.height_margin} must be in [0, gamma) m")
         if not (0 <= self.quadrant_margin < 45):
             raise ValueError(f"quadrant_margin={self.quadrant_margin} must be in [0, 45) degrees")
 
@@ -129,15 +137,9 @@ class HighLevelObserver:
 
         ``previous`` (the last state of the same episode) applies the hysteresis.
         """
-        rot = euler_to_matrix(euler)
-        target = rot[:, 2]  # the logo (ball +z) in world coordinates, eq. (2)
-        mark = rot[:, 0]  # the heading mark (ball +x)
-        elevation = math.degrees(math.asin(max(-1.0, min(1.0, float(target[2])))))
-        azimuth = math.degrees(math.atan2(float(target[1]), float(target[0])))
-        heading_error = _wrap(
-            math.degrees(math.atan2(float(mark[1]), float(mark[0]))) - self.heading
-        )
-        if height < self.gamma:
+        elevation, azimuth, heading_error = self.angles(euler_to_matrix(euler))
+        was_held = previous is not None and previous.held
+        if height < self.gamma - (self.height_margin if was_held else 0.0):
             level = "down"
         elif height > self.high_height:
             level = "high"
@@ -162,13 +164,27 @@ class HighLevelObserver:
             orientation = f"q{quadrant}_{'high' if elevation >= 0 else 'low'}"
         return HighLevelState(level, orientation, elevation, azimuth, heading_error)
 
+    def angles(self, rotation: np.ndarray) -> tuple[float, float, float]:
+        """Target elevation, target azimuth and heading error (deg) of a ball rotation matrix
+        (ball to world, eq. (2))."""
+        target = rotation[:, 2]  # the logo (ball +z) in world coordinates
+        mark = rotation[:, 0]  # the heading mark (ball +x)
+        elevation = math.degrees(math.asin(max(-1.0, min(1.0, float(target[2])))))
+        azimuth = math.degrees(math.atan2(float(target[1]), float(target[0])))
+        heading_error = _wrap(
+            math.degrees(math.atan2(float(mark[1]), float(mark[0]))) - self.heading
+        )
+        return elevation, azimuth, heading_error
+
     def success(self, state: HighLevelState) -> bool:
-        """Target within ``top_tolerance`` of the top and heading within ``heading_tolerance``,
-        ball held."""
-        return (
-            state.held
-            and state.elevation >= 90.0 - self.top_tolerance
-            and abs(state.heading_error) <= self.heading_tolerance
+        """The ball held in the ``top_ok`` state: target and heading read at least ``margin``
+        inside the tolerances when the state was entered."""
+        return state.held and state.orientation == "top_ok"
+
+    def within_tolerances(self, elevation: float, heading_error: float) -> bool:
+        """Whether a (true) target elevation and heading error, deg, meet the task's goal."""
+        return elevation >= 90.0 - self.top_tolerance and abs(heading_error) <= (
+            self.heading_tolerance
         )
 
 

@@ -10,6 +10,8 @@ import numpy as np
 from gymnasium import spaces
 
 from dexgrip.backends.base import Backend
+from dexgrip.backends.randomization import PhysicsRanges, physics_ranges
+from dexgrip.backends.sensors import SensorProfile
 from dexgrip.constants import N_ACTORS, SKILLS
 from dexgrip.envs.actions import pair_to_action
 from dexgrip.envs.levels import N_LEVELS
@@ -83,12 +85,14 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
 
     ## Episode End
 
-    Terminates on success (target within ``top_tolerance`` (15 deg) of the top and heading within
-    ``heading_tolerance`` (30 deg) while the ball is held) or when the ball is lost from the hand
-    (the IR sensor stops seeing it). Truncates after ``max_episode_steps`` high-level actions
-    (registration default 50); an ``OrientEnv`` built directly has no limit (the loops of
-    :mod:`dexgrip.training.hierarchical` then cut an episode at 1000). A ball dropped back on
-    the seat does not end the episode: it must be lifted again.
+    Terminates on success (the ``top_ok`` state with the ball held: the IMU reads the target
+    within ``top_tolerance - margin`` (10 deg) of the top and the heading within
+    ``heading_tolerance - margin`` (25 deg), so that sensor errors below the margin cannot
+    declare a success whose true orientation misses the 15 / 30 deg goal) or when the ball is
+    lost from the hand (the IR sensor stops seeing it). Truncates after ``max_episode_steps``
+    high-level actions (registration default 50); an ``OrientEnv`` built directly has no
+    limit (the loops of :mod:`dexgrip.training.hierarchical` then cut an episode at 1000).
+    A ball dropped back on the seat does not end the episode: it must be lifted again.
 
     ## Info
 
@@ -111,6 +115,8 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
     | ``quadrant_margin`` | 0 deg | hysteresis of the quadrants (past the diagonals) |
     | ``lost_penalty`` | 50 | extra cost of losing the ball |
     | ``skill_kwargs`` | {} | passed to every :class:`SkillEnv` (gamma, max_height, ...) |
+    | ``sensors`` | ``"ideal"`` | sensor profile of the env's own ``MujocoBackend`` |
+    | ``randomize`` | None | a new gripper drawn at every reset (see ``SkillEnv``) |
 
     ## Version History
 
@@ -134,6 +140,8 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
         quadrant_margin: float = 0.0,
         lost_penalty: float = 50.0,
         skill_kwargs: dict[str, Any] | None = None,
+        sensors: str | SensorProfile | dict[str, Any] | None = None,
+        randomize: bool | str | dict[str, Any] | PhysicsRanges | None = None,
         render_mode: str | None = None,
     ) -> None:
         if start not in STARTS:
@@ -147,8 +155,14 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
         if backend is None:
             from dexgrip.backends.mujoco_backend import MujocoBackend
 
-            backend = MujocoBackend()
+            backend = MujocoBackend(sensors=sensors)
+        elif sensors is not None:
+            raise ValueError("sensors= configures the env's own backend; pass it to your backend")
         self.backend = backend
+        self.randomize = physics_ranges(randomize)
+        if self.randomize is not None and not getattr(backend, "supports_randomization", False):
+            raise ValueError(f"{type(backend).__name__} cannot be randomised; drop randomize=")
+        self.physics: dict[str, Any] | None = None
         kwargs = dict(skill_kwargs or {})
         self.skill_envs = [SkillEnv(s, backend=backend, **kwargs) for s in SKILLS]
         first = self.skill_envs[0]
@@ -166,6 +180,7 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
             heading=heading,
             margin=margin,
             quadrant_margin=quadrant_margin,
+            height_margin=first.drop_margin,
         )
         self.max_height = first.max_height
         if not (lost_penalty >= 0 and np.isfinite(lost_penalty)):
@@ -196,6 +211,10 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
         quat = options.get("ball_quat")
         if quat is None:
             quat = random_quat(self.np_random)
+        if self.randomize is not None:
+            sample = self.randomize.sample(self.np_random)
+            self.backend.randomize(sample)  # type: ignore[attr-defined]
+            self.physics = sample.to_dict()
         state = self.backend.reset(
             start, ball_quat=quat, seed=int(self.np_random.integers(2**31 - 1))
         )
@@ -204,7 +223,10 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
         self._counters = {"low_level_steps": 0, "drops": 0, "imu_glitches": 0, "ir_glitches": 0}
         self._hl = None
         self._hl = self._observe(state.ball_height, state.ball_euler)
-        return np.int64(self._hl.index), self._info(0, False)
+        info = self._info(0, False)
+        if self.physics is not None:
+            info["physics"] = self.physics
+        return np.int64(self._hl.index), info
 
     def step(self, action: np.int64 | int) -> tuple[np.int64, float, bool, bool, dict[str, Any]]:
         if self._hl is None:

@@ -16,6 +16,8 @@ from typing import Any
 
 import numpy as np
 
+from dexgrip.training.truth import true_success
+
 
 @dataclass(frozen=True)
 class OrientEpisodes:
@@ -27,14 +29,25 @@ class OrientEpisodes:
     success: np.ndarray
     returns: np.ndarray
     greedy_changes: np.ndarray  # states visited (or their images) whose greedy action changed
+    #: 1.0 / 0.0 where the ground truth scored the episode's end, NaN where it could not
+    true_success: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.true_success is None:
+            object.__setattr__(self, "true_success", np.full(self.success.size, np.nan))
 
     def __len__(self) -> int:
         return int(self.success.size)
 
     @classmethod
     def from_rows(cls, rows: list[list[Any]] | list[tuple[Any, ...]]) -> OrientEpisodes:
-        """From rows of (high-level, low-level, drops, success, return, greedy changes)."""
-        cols = list(zip(*rows, strict=True)) if rows else [[]] * 6
+        """From rows of (high-level, low-level, drops, success, return, greedy changes[, true
+        success]); rows without the last column (older files) score it NaN."""
+        width = {len(r) for r in rows} or {7}
+        if len(width) != 1 or width.pop() not in (6, 7):
+            raise ValueError("episode rows must all have 6 or 7 columns")
+        cols = list(zip(*rows, strict=True)) if rows else [[]] * 7
+        truth = cols[6] if len(cols) == 7 else [math.nan] * len(cols[0])
         return cls(
             high_level_actions=np.asarray(cols[0], dtype=np.int64),
             low_level_actions=np.asarray(cols[1], dtype=np.int64),
@@ -42,6 +55,7 @@ class OrientEpisodes:
             success=np.asarray(cols[3], dtype=bool),
             returns=np.asarray(cols[4], dtype=np.float64),
             greedy_changes=np.asarray(cols[5], dtype=np.int64),
+            true_success=np.array([math.nan if v is None else float(v) for v in truth]),
         )
 
     def rows(self) -> list[list[Any]]:
@@ -54,6 +68,7 @@ class OrientEpisodes:
                 bool(self.success[k]),
                 float(self.returns[k]),
                 int(self.greedy_changes[k]),
+                _truth_cell(self.true_success[k]),
             ]
             for k in range(len(self))
         ]
@@ -93,7 +108,18 @@ class OrientEpisodes:
             if len(self)
             else 0.0,
             "drop_rate": float(self.drops.sum() / n),
+            "true_success_rate": self.true_success_rate,
         }
+
+    @property
+    def true_success_rate(self) -> float | None:
+        """Share of episodes truly ending in the goal (None when none could be scored)."""
+        scored = self.true_success[np.isfinite(self.true_success)]
+        return float(scored.mean()) if scored.size else None
+
+
+def _truth_cell(value: float) -> bool | None:
+    return None if not math.isfinite(value) else bool(value)
 
 
 @dataclass(frozen=True)
@@ -183,7 +209,7 @@ def _loop(
     if episodes < 0:
         raise ValueError(f"episodes must be >= 0, got {episodes}")
     n_states = int(env.observation_space.n)
-    rows: list[tuple[int, int, int, bool, float, int]] = []
+    rows: list[tuple[int, int, int, bool, float, int, bool | None]] = []
     policy = _greedy_policy(agent, n_states) if learn else None
     for i in range(episodes):
         visited: set[int] = set()
@@ -208,6 +234,7 @@ def _loop(
                 bool(info["success"]),
                 ret,
                 changes,
+                true_success(env),
             )
         )
         stats = OrientEpisodeStats(i, hl, rows[-1][1], rows[-1][2], rows[-1][3])

@@ -84,6 +84,7 @@ ORIENT_COLUMNS = (
     "success",
     "return",
     "greedy_changes",
+    "true_success",
 )
 SKILL_COLUMNS = ("episode", "return", "length", "reward_per_step")
 

@@ -1,0 +1,226 @@
+"""Sensor profiles and domain randomisation of the simulated gripper (issue 19)."""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import dexgrip
+from dexgrip.backends import (
+    NOMINAL,
+    SENSOR_PROFILES,
+    MujocoBackend,
+    PhysicsRanges,
+    PhysicsSample,
+    SensorProfile,
+)
+from dexgrip.envs.skill_env import SkillEnv
+from dexgrip.hierarchy import OptionSet, OrientEnv
+from dexgrip.hierarchy.rule import QuadrantRulePolicy
+from dexgrip.rotations import quat_to_matrix
+from dexgrip.training.truth import true_success
+
+REALISTIC = SENSOR_PROFILES["realistic"]
+
+
+def angle_between(q1: np.ndarray, q2: np.ndarray) -> float:
+    """Rotation angle between two unit quaternions, rad."""
+    return 2.0 * math.acos(min(1.0, abs(float(np.dot(q1, q2)))))
+
+
+def test_realistic_imu_is_late_by_its_latency_at_its_rate() -> None:
+    with MujocoBackend(sensors="realistic", seed=0) as b:
+        b.reset("grasp", seed=1)
+        ages = []
+        for _ in range(20):
+            state = b.advance()
+            ages.append(state.time - state.imu_time)
+        interval = 1.0 / REALISTIC.imu_rate
+        # a dropped sample makes the delivered one one interval older, never younger
+        assert min(ages) == pytest.approx(REALISTIC.imu_latency, abs=1e-6)
+        assert max(ages) <= REALISTIC.imu_latency + 4 * interval + 1e-6
+
+
+def test_imu_reports_an_old_orientation_while_the_ball_turns() -> None:
+    profile = SensorProfile(imu_rate=50.0, imu_latency=0.2)  # one control period late
+    env = SkillEnv("rotate_right", backend=MujocoBackend(sensors=profile, seed=0))
+    env.reset(seed=0)
+    history = []
+    for _ in range(12):
+        env.step(dexgrip.envs.pair_to_action(6, 2))
+        history.append((env.backend.read().ball_quat, env.backend.ground_truth().ball_quat))
+    # the reading now equals the truth one period ago, not now
+    for (read_now, _), (_, truth_before) in zip(history[1:], history[:-1], strict=True):
+        assert angle_between(read_now, truth_before) < math.radians(0.5)
+    env.close()
+
+
+def test_yaw_drift_turns_the_reading_about_the_vertical_only() -> None:
+    profile = SensorProfile(yaw_drift=math.radians(2.0))
+    with MujocoBackend(sensors=profile, seed=3) as b:
+        b.reset("grasp", seed=4)
+        for _ in range(25):
+            state = b.advance()
+        read = quat_to_matrix(state.ball_quat)
+        truth = quat_to_matrix(b.ground_truth().ball_quat)
+        # the same vertical component of every ball axis: a pure heading error
+        np.testing.assert_allclose(read[2], truth[2], atol=1e-9)
+        assert angle_between(state.ball_quat, b.ground_truth().ball_quat) > math.radians(0.1)
+
+
+def test_ir_bias_is_constant_within_an_episode_and_new_per_episode() -> None:
+    profile = SensorProfile(ir_bias=0.002)
+    with MujocoBackend(sensors=profile, seed=0) as b:
+        offsets = []
+        for episode in range(3):
+            b.reset("rest", seed=episode)
+            errors = []
+            for _ in range(3):
+                state = b.advance()
+                true = MujocoBackend().reset("rest").ball_height
+                errors.append(state.ball_height - true)
+            assert max(errors) - min(errors) < 1e-6
+            offsets.append(errors[0])
+        assert len({round(o, 6) for o in offsets}) == 3
+
+
+def test_encoders_are_quantised() -> None:
+    with MujocoBackend(sensors="realistic", seed=0) as b:
+        state = b.reset("grasp", seed=0)
+        steps = state.actor_positions / REALISTIC.encoder_resolution
+        np.testing.assert_allclose(steps, np.round(steps), atol=1e-6)
+
+
+def test_profiles_reject_bad_values() -> None:
+    with pytest.raises(ValueError, match="imu_dropout"):
+        SensorProfile(imu_dropout=1.0)
+    with pytest.raises(ValueError, match="ir_noise"):
+        SensorProfile(ir_noise=float("nan"))
+    with pytest.raises(ValueError, match="unknown sensor profile"):
+        MujocoBackend(sensors="perfect")
+    with pytest.raises(ValueError, match="unknown sensor profile keys"):
+        MujocoBackend(sensors={"ir_nois": 0.1})
+
+
+def test_randomize_writes_the_drawn_gripper_into_the_model() -> None:
+    sample = PhysicsRanges().sample(np.random.default_rng(0))
+    with MujocoBackend() as b:
+        ball = b.model.body("ball").id
+        tip = b.model.geom("finger1_tip_collision").id
+        nominal_friction = b.model.geom_friction[tip].copy()
+        nominal_kp = b.model.actuator_gainprm[0, 0]
+        b.randomize(sample)
+        b.reset("grasp")
+        assert b.model.body_mass[ball] == pytest.approx(sample.ball_mass)
+        np.testing.assert_allclose(b.model.body_ipos[ball], sample.ball_com_offset)
+        assert b.model.geom_size[b.model.geom("ball_collision").id, 0] == sample.ball_radius
+        assert b.model.geom_friction[tip, 0] == pytest.approx(
+            nominal_friction[0] * sample.tip_friction
+        )
+        assert b.model.actuator_gainprm[0, 0] == pytest.approx(
+            nominal_kp * sample.actuator_stiffness[0]
+        )
+        assert b.model.actuator_biasprm[0, 1] == pytest.approx(-b.model.actuator_gainprm[0, 0])
+        assert abs(b.control_period - sample.control_period) <= b.model.opt.timestep / 2
+        b.randomize(None)  # back to the nominal gripper
+        assert b.model.body_mass[ball] == pytest.approx(0.1)
+        assert b.model.geom_friction[tip, 0] == pytest.approx(nominal_friction[0])
+        assert b.control_period == pytest.approx(0.2)
+
+
+def test_a_larger_ball_rests_on_its_seat_rather_than_in_it() -> None:
+    with MujocoBackend() as b:
+        nominal = b.reset("rest").ball_height
+        b.randomize(PhysicsSample(ball_radius=0.0405))
+        b.reset("rest")
+        for _ in range(5):
+            state = b.advance()
+        assert state.ball_height == pytest.approx(nominal, abs=2e-4)  # underside on the pads
+        assert b.warnings() == {}
+
+
+def test_every_reset_draws_a_new_gripper_reproducibly_from_the_seed() -> None:
+    def draws(seed: int) -> list[dict]:
+        env = gym.make("dexgrip/Skill-v0", skill="rotate_right", randomize=True)
+        out = [env.reset(seed=seed)[1]["physics"]]
+        out += [env.reset()[1]["physics"] for _ in range(2)]
+        env.close()
+        return out
+
+    a, b, c = draws(5), draws(5), draws(6)
+    assert a == b and a != c
+    assert a[0] != a[1]  # a new gripper per episode
+    low, high = PhysicsRanges().ball_mass
+    assert all(low <= d["ball_mass"] <= high for d in a)
+
+
+def test_info_reports_the_physics_only_when_randomised() -> None:
+    nominal = SkillEnv("lift")
+    _, info = nominal.reset(seed=3)
+    assert "physics" not in info
+    fixed = SkillEnv("lift", randomize=NOMINAL)
+    _, info2 = fixed.reset(seed=3)
+    assert info2["physics"]["ball_mass"] == pytest.approx(0.1)
+    nominal.close()
+    fixed.close()
+
+
+def test_randomisation_needs_a_backend_that_supports_it() -> None:
+    class Plain(MujocoBackend):
+        supports_randomization = False
+
+    with pytest.raises(ValueError, match="cannot be randomised"):
+        SkillEnv("lift", backend=Plain(), randomize=True)
+    with pytest.raises(ValueError, match="unknown randomisation keys"):
+        SkillEnv("lift", randomize={"ball_weight": (0.1, 0.2)})
+    with pytest.raises(ValueError, match="ball_mass"):
+        PhysicsRanges(ball_mass=(0.2, 0.1))
+
+
+def test_pushes_are_disturbances_without_a_preferred_direction() -> None:
+    sample = PhysicsSample(push_rate=50.0, push_force=0.2, push_duration=0.02)
+    with MujocoBackend(seed=0) as b:
+        b.randomize(sample)
+        b.reset("grasp", seed=0)
+        forces = []
+        for _ in range(30):
+            b.advance()
+            forces.append(b._push.copy())
+        forces = np.array(forces)
+        np.testing.assert_allclose(np.linalg.norm(forces, axis=1), 0.2)
+        assert np.linalg.norm(forces.mean(axis=0)) < 0.1  # no net push in any direction
+        assert b.ground_truth().tip_contacts >= 3  # still held
+        assert not b.data.xfrc_applied.any() or b._push_steps > 0
+
+
+def test_noisy_ir_does_not_turn_a_held_lift_into_a_drop() -> None:
+    env = SkillEnv("lift", backend=MujocoBackend(sensors="realistic", seed=0))
+    gait = dexgrip.envs.scripted.HandCodedSkill("lift")
+    false_drops = 0
+    for episode in range(10):
+        env.reset(seed=episode)
+        gait.reset()
+        for _ in range(20):
+            *_, info = env.step(gait.act())
+            if info["dropped"] and not env.backend.ground_truth().touching_floor:
+                false_drops += 1
+    assert false_drops == 0
+    env.close()
+
+
+def test_declared_success_is_true_success_under_realistic_sensors() -> None:
+    env = OrientEnv(OptionSet.hand_coded(), sensors="realistic")
+    policy = QuadrantRulePolicy()
+    declared = truly = 0
+    for episode in range(8):
+        obs, info = env.reset(seed=episode)
+        done = False
+        while not done:
+            obs, _, done, _, info = env.step(policy.act(obs))
+        declared += int(info["success"])
+        truly += int(bool(info["success"] and true_success(env)))
+    assert declared >= 7 and truly == declared
+    env.close()
