@@ -76,6 +76,8 @@ CONFIG_FLAGS: dict[str, tuple[str, str]] = {
     "start": ("orient", "start"),
     "skill_episodes": ("skill", "episodes"),
     "skill_time_budget": ("skill", "time_budget_s"),
+    "randomize": ("randomize", "evaluate"),
+    "sensors": ("randomize", "sensors"),
 }
 
 
@@ -97,7 +99,20 @@ def add_config_flags(p: argparse.ArgumentParser, *, skills: bool = True) -> None
         "--eval-episodes",
         type=nonneg_int,
         default=None,
-        help="greedy evaluation episodes on random orientations (default 200)",
+        help="greedy evaluation episodes on random orientations (default 1000)",
+    )
+    g.add_argument(
+        "--randomize",
+        choices=("on", "off"),
+        default=None,
+        type=str.lower,
+        help="a second evaluation on randomised grippers ([randomize] ranges; default on)",
+    )
+    g.add_argument(
+        "--sensors",
+        choices=("ideal", "realistic"),
+        default=None,
+        help="sensor profile of the randomised evaluation (default realistic)",
     )
     g.add_argument(
         "--start", choices=("rest", "grasp", "mixed"), default=None, help="high-level start"
@@ -157,6 +172,8 @@ def build_layer(args: argparse.Namespace, extra: dict[str, Any] | None = None) -
     flags: dict[str, Any] = {}
     for dest, (table, key) in CONFIG_FLAGS.items():
         v = getattr(args, dest, None)
+        if dest == "randomize" and v is not None:
+            v = v == "on"
         if v is not None:
             flags.setdefault(table, {})[key] = v
     layer = merge(layer, flags)

@@ -22,6 +22,12 @@ A config file has three tables; every key is optional (defaults below)::
     [option]                  # termination of every option (dexgrip.hierarchy.Option fields)
     max_steps = 40            # unset keys keep the Option / hand-coded defaults
 
+    [randomize]               # the second evaluation, on grippers that are not the model
+    evaluate = true           # evaluate the greedy policy on randomised grippers too
+    sensors = "realistic"     # sensor profile of that evaluation (dexgrip.backends.sensors)
+    episodes = 200            # starts of that evaluation
+    ball_mass = [0.08, 0.13]  # any dexgrip.backends.PhysicsRanges field overrides its range
+
 Layers, later ones win: the defaults, the ``--quick`` preset, the ``--config`` file, flags
 (``--set orient.alpha=0.3`` for any key). Every problem is a :class:`ConfigError` of one line
 that names the key and the fix.
@@ -75,7 +81,12 @@ QUICK: dict[str, Any] = {
     "run": {"skill_eval_episodes": 10, "qualify_episodes": 20},
     "orient": {"episodes": 60, "eval_episodes": 30},
     "skill": {"time_budget_s": 30.0},
+    "randomize": {"episodes": 20},
 }
+
+
+#: ``[randomize]`` keys other than the :class:`~dexgrip.backends.PhysicsRanges` fields.
+RANDOMIZE_DEFAULTS: dict[str, Any] = {"evaluate": True, "sensors": "realistic", "episodes": 200}
 
 
 #: ``[option]`` keys: termination of every option (``dexgrip.hierarchy.Option`` fields) and
@@ -120,12 +131,33 @@ class PipelineConfig:
     skill: Mapping[str, Any] = field(default_factory=dict)
     per_skill: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     option: Mapping[str, Any] = field(default_factory=dict)
+    #: ``[randomize]``: ``evaluate``, ``sensors`` and range overrides (PhysicsRanges fields)
+    randomize: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         """``orient.seed`` is not a key of its own: it follows ``seed``, as in :func:`resolve`
         (so ``PipelineConfig(seed=3)`` and ``replace(cfg, seed=3)`` seed the high level with 3)."""
         if self.orient.seed != self.seed:
             object.__setattr__(self, "orient", replace(self.orient, seed=self.seed))
+
+    @property
+    def randomized_evaluation(self) -> bool:
+        return bool({**RANDOMIZE_DEFAULTS, **self.randomize}["evaluate"])
+
+    @property
+    def randomized_episodes(self) -> int:
+        return int({**RANDOMIZE_DEFAULTS, **self.randomize}["episodes"])
+
+    @property
+    def evaluation_sensors(self) -> str:
+        return str({**RANDOMIZE_DEFAULTS, **self.randomize}["sensors"])
+
+    def physics_ranges(self) -> Any:
+        """The :class:`~dexgrip.backends.PhysicsRanges` of the randomised evaluation."""
+        from dexgrip.backends.randomization import PhysicsRanges
+
+        overrides = {k: v for k, v in self.randomize.items() if k not in RANDOMIZE_DEFAULTS}
+        return PhysicsRanges.from_dict(overrides)
 
     def skill_config(self, skill: str) -> Any:
         """The :class:`SkillTrainingConfig` of ``skill``: tuned default + overrides + seed."""
@@ -147,6 +179,11 @@ class PipelineConfig:
             "skill": copy.deepcopy(dict(self.skill)),
             "per_skill": {k: dict(v) for k, v in self.per_skill.items()},
             "option": dict(self.option),
+            "randomize": {
+                **RANDOMIZE_DEFAULTS,
+                **self.randomize,
+                "ranges": self.physics_ranges().to_dict(),
+            },
         }
         if self.skills == "learned":
             out["resolved_skills"] = {s: self.skill_config(s).to_dict() for s in SKILLS}
@@ -193,6 +230,7 @@ class PipelineConfig:
             "orient": orient,
             "skill": skill,
             "option": dict(self.option),
+            "randomize": copy.deepcopy(dict(self.randomize)),
         }
 
 
@@ -268,7 +306,7 @@ def _check_type(key: str, value: Any, want: Any) -> None:
 
 def resolve(layer: Mapping[str, Any], *, source: str = "config") -> PipelineConfig:
     """Check a merged layer and build the :class:`PipelineConfig`; :class:`ConfigError` if bad."""
-    tables = {"run", "orient", "skill", "option"}
+    tables = {"run", "orient", "skill", "option", "randomize"}
     for k, v in layer.items():
         if k not in tables:
             raise ConfigError(f"{source}: unknown key {k!r}; top-level tables are {sorted(tables)}")
@@ -343,6 +381,7 @@ def resolve(layer: Mapping[str, Any], *, source: str = "config") -> PipelineConf
                 f"{source}: unknown key 'option.{k}'; known: {', '.join(OPTION_KEYS)}"
             )
         _check_type(f"option.{k}", v, OPTION_KEYS[k])
+    randomize = _randomize_table(layer.get("randomize", {}), source)
     cfg = PipelineConfig(
         seed=run["seed"],
         skills=run["skills"],
@@ -354,6 +393,7 @@ def resolve(layer: Mapping[str, Any], *, source: str = "config") -> PipelineConf
         skill=common,
         per_skill=per,
         option=option,
+        randomize=randomize,
     )
     for s in SKILLS:
         try:
@@ -362,6 +402,29 @@ def resolve(layer: Mapping[str, Any], *, source: str = "config") -> PipelineConf
             where = f"[skill.{s}] or [skill]" if s in per else "[skill]"
             raise ConfigError(f"{source}: {where}: {exc}; fix the value") from exc
     return cfg
+
+
+def _randomize_table(table: Mapping[str, Any], source: str) -> dict[str, Any]:
+    """Check ``[randomize]``: its own keys, then the ranges (through PhysicsRanges)."""
+    from dexgrip.backends.randomization import PhysicsRanges
+    from dexgrip.backends.sensors import SENSOR_PROFILES
+
+    out = dict(table)
+    for k, want in RANDOMIZE_DEFAULTS.items():
+        if k in out:
+            _check_type(f"randomize.{k}", out[k], want)
+    if out.get("episodes", 0) < 0:
+        raise ConfigError(f"randomize.episodes = {out['episodes']}: must be >= 0")
+    if out.get("sensors", "realistic") not in SENSOR_PROFILES:
+        raise ConfigError(
+            f"randomize.sensors = {out['sensors']!r}: choose one of {tuple(SENSOR_PROFILES)}"
+        )
+    ranges = {k: v for k, v in out.items() if k not in RANDOMIZE_DEFAULTS}
+    try:
+        PhysicsRanges.from_dict(ranges)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"{source}: [randomize] {exc}; fix the value") from exc
+    return out
 
 
 def orient_only(cfg: PipelineConfig, **orient: Any) -> PipelineConfig:

@@ -641,6 +641,47 @@ def train_high_level(
     return agent, train, evaluation, rows["checks"], timing
 
 
+def evaluate_randomized(
+    folder: RunFolder, cfg: PipelineConfig, options: Any, agent: Any, *, quiet: bool = False
+) -> dict[str, Any] | None:
+    """The greedy high level on ``randomize.episodes`` randomised grippers with the ``[randomize]``
+    sensors; writes ``curves/orient_eval_randomized.csv`` and each episode's drawn gripper
+    (``curves/randomized_physics.jsonl``) and returns the summary (None when switched off)."""
+    from tqdm.auto import tqdm
+
+    from dexgrip.training.hierarchical import evaluate_orient, make_orient_env
+
+    if not cfg.randomized_evaluation or cfg.randomized_episodes == 0:
+        return None
+    env = make_orient_env(
+        copy.deepcopy(options),
+        cfg.orient,
+        sensors=cfg.evaluation_sensors,
+        randomize=cfg.physics_ranges(),
+    )
+    rows: list[list[Any]] = []
+    physics: list[str] = []
+    t0 = time.perf_counter()
+    try:
+        episodes = range(cfg.randomized_episodes)
+        for i in tqdm(episodes, desc="randomized", unit="ep", disable=quiet):
+            seed = cfg.seed + EVAL_SEED_OFFSET if i == 0 else None
+            rows.extend(_rows_of(evaluate_orient(env, copy.deepcopy(agent), 1, seed=seed)))
+            physics.append(json.dumps(jsonable(env.unwrapped.physics)))
+    finally:
+        env.close()
+    result = _episodes_from_rows(rows)
+    folder.curves_dir.mkdir(exist_ok=True)
+    _orient_csv(folder.curves_dir / "orient_eval_randomized.csv", result)
+    atomic_write_text(folder.curves_dir / "randomized_physics.jsonl", "\n".join(physics) + "\n")
+    return {
+        **result.summary(),
+        "sensors": cfg.evaluation_sensors,
+        "ranges": cfg.physics_ranges().to_dict(),
+        "seconds": time.perf_counter() - t0,
+    }
+
+
 # --- outputs ---------------------------------------------------------------------------------
 def _orient_csv(path: Path, rows: Any) -> None:
     atomic_write_csv(path, ORIENT_COLUMNS, [[k, *r] for k, r in enumerate(_rows_of(rows))])
@@ -741,6 +782,7 @@ def run_pipeline(
         skill_records = train_skills_into(folder, cfg, quiet=quiet)
     options = freeze_options(folder, cfg)
     agent, train, evaluation, checks, timing = train_high_level(folder, cfg, options, quiet=quiet)
+    randomized = evaluate_randomized(folder, cfg, options, agent, quiet=quiet)
 
     agent.save(folder.agent_path)
     folder.curves_dir.mkdir(exist_ok=True)
@@ -767,6 +809,7 @@ def run_pipeline(
         + timing["orient_train_seconds"]
         + timing["check_seconds"]
         + timing["evaluate_seconds"]
+        + (randomized["seconds"] if randomized else 0.0)
     )
     # a killed segment's time counts up to its last checkpoint (the phase timers are saved)
     wall = max(spent + time.perf_counter() - t_start, phases)
@@ -775,6 +818,8 @@ def run_pipeline(
         "median_high_level_actions": ev["median_high_level_actions"],
         "median_low_level_actions": ev["median_low_level_actions"],
         "drop_rate": ev["drop_rate"],
+        "true_success_rate": ev["true_success_rate"],
+        "randomized": randomized,
         "wall_seconds": wall,
         "robust_after": robust_after(checks, cfg.orient.check_episodes),
         "greedy_checks": len(checks),
@@ -838,6 +883,25 @@ PAPER = {
 }
 
 
+def _rate(value: Any) -> str:
+    return "-" if value is None else f"{value:.1%}"
+
+
+def _truth_lines(summary: Mapping[str, Any]) -> list[str]:
+    """True success beside the declared one, and the randomised evaluation if there was one."""
+    lines = [f"{'true_success_rate':<28} {_rate(summary.get('true_success_rate')):>12} {'-':>18}"]
+    r = summary.get("randomized")
+    if r:
+        lines += [
+            "",
+            f"randomized grippers, {r['sensors']} sensors, {r['episodes']} starts: success "
+            f"{_rate(r['success_rate'])} declared / {_rate(r['true_success_rate'])} true, "
+            f"drops {r['drop_rate']:.3f} per attempt, median "
+            f"{r['median_low_level_actions']:g} low-level actions",
+        ]
+    return lines
+
+
 def summary_table(summary: Mapping[str, Any]) -> str:
     """The headline numbers beside the paper's, as a plain-text table (plus per-skill rows)."""
     lines = [f"{'metric':<28} {'this run':>12} {'paper':>18}", "-" * 60]
@@ -855,6 +919,7 @@ def summary_table(summary: Mapping[str, Any]) -> str:
         else:
             cell = str(v)
         lines.append(f"{k:<28} {cell:>12} {PAPER[k]:>18}")
+    lines += _truth_lines(summary)
     skills = summary.get("skills") or {}
     used = summary.get("options") or {}
     if skills:
