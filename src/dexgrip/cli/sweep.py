@@ -334,11 +334,11 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                 rows.append(run_trial(t, spec, f))
                 bar.update(1)
         else:
-            import multiprocessing
-            from concurrent.futures import ProcessPoolExecutor, as_completed
+            from concurrent.futures import as_completed
 
-            ctx = multiprocessing.get_context("spawn")
-            with ProcessPoolExecutor(max_workers=args.workers, mp_context=ctx) as pool:
+            from dexgrip.training.workers import worker_pool
+
+            with worker_pool(args.workers) as pool:
                 futs = [pool.submit(run_trial, t, spec, f) for t, f in todo]
                 for fut in as_completed(futs):
                     rows.append(fut.result())

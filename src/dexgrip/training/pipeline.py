@@ -3,7 +3,8 @@
 :func:`run_pipeline` does, in a run folder (:mod:`dexgrip.training.run_folder`):
 
 1. **Skills.** ``learned``: each skill is trained with :func:`dexgrip.training.skills.train_skill`
-   in ``workers`` spawned processes and evaluated greedily with ``evaluate_skill``; each finished
+   in ``workers`` spawned processes (which die with the run, :mod:`~dexgrip.training.workers`)
+   and evaluated greedily with ``evaluate_skill``; each finished
    skill is written at once (``skills/SKILL.npz``, ``SKILL.csv``, then ``SKILL.json`` last), so a
    resumed run trains only the skills that had not finished. ``hand-coded``: the gaits of
    :meth:`OptionSet.hand_coded`. Or a folder: an existing options folder is copied.
@@ -32,12 +33,12 @@ from __future__ import annotations
 
 import copy
 import json
-import multiprocessing
 import os
+import queue as queue_module
 import sys
 import time
 from collections.abc import Callable, Mapping
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, wait
 from pathlib import Path
 from typing import Any
 
@@ -60,6 +61,7 @@ from dexgrip.training.run_folder import (
     read_json,
     set_rng_state,
 )
+from dexgrip.training.workers import new_progress_queue, progress_queue, worker_pool
 
 __all__ = [
     "CHECK_SEED_OFFSET",
@@ -152,7 +154,8 @@ def _skill_job(
 ) -> dict[str, Any]:
     """Process-pool entry: train, evaluate and save one skill; returns its metrics.
 
-    ``progress``: a queue that gets ``(skill, reward per step)`` after every episode.
+    ``progress``: a queue that gets ``(skill, reward per step)`` after every episode (default:
+    the queue of the :func:`~dexgrip.training.workers.worker_pool` this job runs in, if any).
     """
     from dexgrip.envs.scripted import HandCodedSkill
     from dexgrip.training.skills import (
@@ -163,6 +166,7 @@ def _skill_job(
     )
 
     cfg = SkillTrainingConfig.from_dict(config)
+    progress = progress if progress is not None else progress_queue()
 
     def report(stats: Any) -> None:
         if progress is not None:
@@ -327,7 +331,7 @@ def train_skills_into(
         while True:
             try:
                 skill, rps = queue.get_nowait()
-            except Exception:  # queue.Empty (the manager's proxy re-raises it)
+            except queue_module.Empty:
                 break
             recent.setdefault(skill, []).append(rps)
             del recent[skill][:-25]
@@ -339,14 +343,8 @@ def train_skills_into(
 
     try:
         if todo:
-            ctx = multiprocessing.get_context("spawn")
-            with (
-                ctx.Manager() as manager,
-                ProcessPoolExecutor(
-                    max_workers=min(cfg.workers, len(todo)), mp_context=ctx
-                ) as pool,
-            ):
-                queue = None if quiet else manager.Queue()
+            queue = None if quiet else new_progress_queue()
+            with worker_pool(min(cfg.workers, len(todo)), progress=queue) as pool:
                 futures = {
                     pool.submit(
                         _skill_job,
@@ -354,7 +352,6 @@ def train_skills_into(
                         cfg.skill_config(s).to_dict(),
                         str(folder.skills_dir),
                         cfg.skill_eval_episodes,
-                        queue,
                     ): s
                     for s in todo
                 }
@@ -688,38 +685,16 @@ def run_pipeline(
     ``resume`` continues the run in ``out_dir`` with its own config (``config`` must then be
     ``None`` or equal); ``force`` reuses a non-empty folder from scratch. Without either a
     non-empty folder is refused (:class:`RunFolderError`) and nothing in it is touched; nor is
-    anything written when the config or the options are bad. ``on_start(folder)`` is called
-    once the checks passed and the folder is in use.
+    anything written when the config or the options are bad, or when a resume would fail on
+    a file the earlier run left (:func:`check_resumable`). The folder is locked for the whole
+    run (:meth:`RunFolder.lock`): a second writer gets
+    :class:`~dexgrip.training.run_folder.RunFolderBusy`. ``on_start(folder)`` is called once
+    the checks passed and the folder is in use.
     """
     folder = RunFolder(out_dir)
     t_start = time.perf_counter()
     if resume:
-        folder.prepare(resume=True)
-        stored = load_run_config(folder.path)
-        if config is not None and config.skills == "learned":
-            config = freezable_config(config)
-        if config is not None and config != stored:
-            raise RunFolderError(
-                f"{folder.path} was made with another config; resume without config flags or "
-                "start a new run with another --out"
-            )
-        changed = changed_defaults(folder.path, stored)
-        if changed:
-            shown = ", ".join(changed[:4]) + (
-                f" and {len(changed) - 4} more" if changed[4:] else ""
-            )
-            raise RunFolderError(
-                f"{folder.path} was started by a dexgrip with other defaults ({shown}: today "
-                "they resolve differently or did not exist then), so a resumed run would mix "
-                "two configs; finish it with "
-                "the version that started it, or start anew: dexgrip run --config "
-                f"{folder.path}/config.toml --out NEW_FOLDER"
-            )
-        cfg = stored
-        folder.clean_temporaries()  # only now: a refused resume leaves the folder untouched
-        meta = folder.check()
-        spent = float(meta.get("wall_seconds", 0.0))
-        command = str(meta.get("command", command))
+        folder.prepare(resume=True)  # a run folder at all? (reads only)
     else:
         cfg = config or PipelineConfig()
         if cfg.skills == "learned":
@@ -727,13 +702,91 @@ def run_pipeline(
         else:
             check_options(cfg)
         resolved = cfg.to_dict()  # before the folder is touched: this builds every option
-        folder.prepare(force=force)
-        write_run_config(folder, cfg, resolved)
-        spent = 0.0
-    folder.write_meta(command, "running", wall_seconds=spent)
-    if on_start is not None:
-        on_start(folder.path)
+    with folder.lock():  # one writer per folder, for the whole run
+        if resume:
+            cfg, command, spent = _accept_resume(folder, config, command)
+        else:
+            folder.prepare(force=force)
+            write_run_config(folder, cfg, resolved)
+            spent = 0.0
+        folder.write_meta(command, "running", wall_seconds=spent)
+        if on_start is not None:
+            on_start(folder.path)
+        return _run_phases(folder, cfg, command, spent, t_start, quiet=quiet, plots=plots)
 
+
+def _accept_resume(
+    folder: RunFolder, config: PipelineConfig | None, command: str
+) -> tuple[PipelineConfig, str, float]:
+    """Check everything a resume of ``folder`` will read before anything is written (a refused
+    resume leaves the folder, its ``run.json`` included, as it was); then remove the killed
+    run's temporaries. Returns ``(config, command, wall seconds spent so far)``."""
+    stored = load_run_config(folder.path)
+    if config is not None and config.skills == "learned":
+        config = freezable_config(config)
+    if config is not None and config != stored:
+        raise RunFolderError(
+            f"{folder.path} was made with another config; resume without config flags or "
+            "start a new run with another --out"
+        )
+    changed = changed_defaults(folder.path, stored)
+    if changed:
+        shown = ", ".join(changed[:4]) + (f" and {len(changed) - 4} more" if changed[4:] else "")
+        raise RunFolderError(
+            f"{folder.path} was started by a dexgrip with other defaults ({shown}: today "
+            "they resolve differently or did not exist then), so a resumed run would mix "
+            "two configs; finish it with "
+            "the version that started it, or start anew: dexgrip run --config "
+            f"{folder.path}/config.toml --out NEW_FOLDER"
+        )
+    check_resumable(folder, stored)
+    folder.clean_temporaries()  # only now: a refused resume leaves the folder untouched
+    meta = folder.check()
+    return stored, str(meta.get("command", command)), float(meta.get("wall_seconds", 0.0))
+
+
+def check_resumable(folder: RunFolder, cfg: PipelineConfig) -> None:
+    """:class:`RunFolderError` naming the file if a resume of ``folder`` would fail on what
+    the killed run left: a finished skill's record, ``timing.json``, the frozen options, the
+    high-level checkpoint and its agent file (all read, nothing written)."""
+    from dexgrip.agents import AgentFileError, load_agent
+    from dexgrip.hierarchy import OptionSet, OptionSetError
+
+    if cfg.skills == "learned":
+        for s in SKILLS:
+            _finished_skill(folder, s)
+        timing = folder.path / "timing.json"
+        if timing.is_file() and not isinstance(read_json(timing, "timing"), dict):
+            raise RunFolderError(f"{timing}: not a timing record; delete it")
+    if (folder.options_dir / "manifest.json").is_file():
+        try:
+            OptionSet.load(folder.options_dir)
+        except OptionSetError as exc:
+            raise RunFolderError(
+                f"{exc}; delete {folder.options_dir} to freeze the options again"
+            ) from None
+    state = folder.load_checkpoint()
+    if state is not None:
+        try:
+            load_agent(state["agent_path"])
+        except AgentFileError as exc:
+            raise RunFolderError(
+                f"{exc}; delete {folder.checkpoint_dir} to redo the high level, or rerun "
+                "with --force"
+            ) from None
+
+
+def _run_phases(
+    folder: RunFolder,
+    cfg: PipelineConfig,
+    command: str,
+    spent: float,
+    t_start: float,
+    *,
+    quiet: bool,
+    plots: bool,
+) -> dict[str, Any]:
+    """The phases of :func:`run_pipeline` in a checked, locked folder; returns the summary."""
     control_period = 0.2
     skill_records: dict[str, dict[str, Any]] = {}
     if cfg.skills == "learned":

@@ -17,6 +17,11 @@ Layout (``dexgrip run`` writes all of it; other commands a subset)::
 Every file is written to a temporary file in the same folder, flushed, and moved over the
 target with ``os.replace``: a crash (even ``kill -9``) leaves the old file or the new one,
 never half of one. Stray temporary files of a killed run are removed on resume.
+
+A folder has one writer: ``dexgrip run`` holds an exclusive lock on ``RUN/.lock``
+(:meth:`RunFolder.lock`, ``fcntl.flock``) for the run's life, and a second writer is refused
+with :class:`RunFolderBusy` naming the pid that holds it. The kernel drops the lock when its
+holder dies, so the ``.lock`` file a killed run leaves behind blocks nobody.
 """
 
 from __future__ import annotations
@@ -26,7 +31,8 @@ import io
 import json
 import os
 import time
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -43,9 +49,11 @@ from dexgrip._version import __version__
 
 __all__ = [
     "CHECKPOINT_FORMAT",
+    "LOCK_FILE",
     "RUN_FORMAT",
     "CheckpointError",
     "RunFolder",
+    "RunFolderBusy",
     "RunFolderError",
     "atomic_write_bytes",
     "atomic_write_csv",
@@ -68,6 +76,14 @@ class RunFolderError(ValueError):
 
 class CheckpointError(RunFolderError):
     """A checkpoint is missing, corrupt or from another format."""
+
+
+class RunFolderBusy(RunFolderError):
+    """Another process holds the run folder's lock (it is writing there)."""
+
+
+#: The lock file of a run folder (holds the pid of the process that holds the lock).
+LOCK_FILE = ".lock"
 
 
 # --- atomic writes (shared with the layers below: dexgrip._atomic) -------------------------
@@ -176,7 +192,7 @@ class RunFolder:
         p = self.path
         if p.exists() and not p.is_dir():
             raise RunFolderError(f"{p} is a file; give a folder for --out")
-        nonempty = p.is_dir() and any(p.iterdir())
+        nonempty = p.is_dir() and any(f.name != LOCK_FILE for f in p.iterdir())
         if resume:
             if not (p / "run.json").is_file():
                 raise RunFolderError(
@@ -193,6 +209,52 @@ class RunFolder:
         p.mkdir(parents=True, exist_ok=True)
         if force:
             self.remove_outputs()
+
+    @contextmanager
+    def lock(self) -> Iterator[None]:
+        """Hold the folder's exclusive lock (``RUN/.lock``) while the block runs.
+
+        Creates the folder if needed. A folder locked by another process raises
+        :class:`RunFolderBusy` naming the folder and the holder's pid; a lock file left by a
+        dead process does not block (the kernel released its lock). The lock file is removed
+        when the block ends, so a refused command leaves the folder as it was.
+        """
+        try:
+            import fcntl
+        except ImportError:  # pragma: no cover - not POSIX: no lock
+            yield
+            return
+        p = self.path
+        if p.exists() and not p.is_dir():
+            raise RunFolderError(f"{p} is a file; give a folder for --out")
+        p.mkdir(parents=True, exist_ok=True)
+        path = p / LOCK_FILE
+        while True:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                holder = os.pread(fd, 32, 0).decode("ascii", "replace").strip() or "unknown"
+                os.close(fd)
+                raise RunFolderBusy(
+                    f"{p} is in use by another dexgrip process (pid {holder}, lock {path}); "
+                    "wait for it to end or stop it, or choose another --out"
+                ) from None
+            try:  # a holder that ended meanwhile removed the file we opened: lock the new one
+                st = os.stat(path)
+                same = (st.st_dev, st.st_ino) == (os.fstat(fd).st_dev, os.fstat(fd).st_ino)
+            except FileNotFoundError:
+                same = False
+            if same:
+                break
+            os.close(fd)
+        try:
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, f"{os.getpid()}\n".encode("ascii"), 0)
+            yield
+        finally:
+            path.unlink(missing_ok=True)  # while still held: no one can lock a file now gone
+            os.close(fd)
 
     #: What a run writes (``remove_outputs`` deletes these names only, never other files).
     OUTPUT_FILES = (

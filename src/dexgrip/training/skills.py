@@ -26,18 +26,17 @@ turn the ball fast and almost never drop it. This module adds, on top of
 
 Entry points: :class:`SkillTrainingConfig` and :func:`default_config`, :func:`train_skill`,
 :func:`evaluate_skill` (-> :class:`SkillMetrics`), :func:`evaluate_chain` (skills back to back),
-:func:`train_skills` (parallel processes, agents returned through ``.npz`` files), and
+:func:`train_skills` (parallel processes that die with their parent, agents returned through
+``.npz`` files), and
 ``python -m dexgrip.training.skills OUT_DIR`` (train all, print the comparison table).
 """
 
 from __future__ import annotations
 
 import math
-import multiprocessing
 import os
 import time
 from collections.abc import Callable, Iterable, Mapping
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any, SupportsFloat
@@ -62,6 +61,7 @@ from dexgrip.envs.scripted import HandCodedSkill
 from dexgrip.envs.skill_env import SkillEnv
 from dexgrip.envs.skills import skill_spec
 from dexgrip.training.loop import Episodes, EpisodeStats, train
+from dexgrip.training.workers import worker_pool
 
 __all__ = [
     "ALGORITHMS",
@@ -786,8 +786,7 @@ def train_skills(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     kw = None if env_kwargs is None else dict(env_kwargs)
-    ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=min(workers, len(names)) or 1, mp_context=ctx) as pool:
+    with worker_pool(min(workers, len(names)) or 1) as pool:
         futures = {s: pool.submit(_train_worker, s, cfgs[s].to_dict(), kw, str(out)) for s in names}
         raw = {s: f.result() for s, f in futures.items()}
     results: dict[str, SkillResult] = {}
