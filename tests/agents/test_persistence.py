@@ -236,6 +236,47 @@ def test_corrupt_metadata_json(saved: Path) -> None:
         QLambda.load(saved)
 
 
+@pytest.mark.parametrize(
+    "key", ["hyperparameters", "observation_space", "action_space", "state", "algorithm"]
+)
+@pytest.mark.parametrize("bad", [[], "text", 3, None])
+def test_metadata_of_the_wrong_json_type_names_the_file(saved: Path, key: str, bad: Any) -> None:
+    if key == "algorithm" and isinstance(bad, str):
+        bad = ["QLambda"]
+    _rewrite_meta(saved, **{key: bad})
+    for load in (load_agent, QLambda.load):
+        with pytest.raises(AgentFileError, match=rf"agent\.npz: corrupt metadata: '{key}'"):
+            load(saved)
+
+
+def test_metadata_that_is_not_an_object_names_the_file(saved: Path) -> None:
+    with np.load(saved, allow_pickle=False) as data:
+        arrays = {k: data[k] for k in data.files}
+    for meta in ([1, 2], "dexgrip.agent"):
+        arrays["__metadata__"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
+        np.savez(saved, **arrays)
+        with pytest.raises(AgentFileError, match=r"agent\.npz: .*not an object"):
+            load_agent(saved)
+
+
+@pytest.mark.parametrize("value", [np.nan, np.inf, -np.inf])
+@pytest.mark.parametrize("where", ["all", "one"])
+def test_a_q_table_with_nan_or_inf_is_refused_at_load(
+    saved: Path, value: float, where: str
+) -> None:
+    with np.load(saved, allow_pickle=False) as data:
+        arrays = {k: data[k] for k in data.files}
+    q = arrays["q"]
+    if where == "all":
+        q[...] = value
+    else:
+        q.flat[q.size // 2] = value
+    np.savez(saved, **arrays)
+    n = q.size if where == "all" else 1
+    with pytest.raises(AgentFileError, match=rf"agent\.npz: array 'q' holds {n} of {q.size} "):
+        load_agent(saved)
+
+
 def test_load_agent_in_a_fresh_process(saved: Path) -> None:
     import subprocess
     import sys

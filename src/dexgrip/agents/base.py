@@ -267,7 +267,7 @@ class BaseAgent(abc.ABC):
             agent.episodes = int(state["episodes"])
             agent.total_steps = int(state["total_steps"])
             agent.rng.bit_generator.state = state["rng"]
-        except (KeyError, TypeError, ValueError) as exc:
+        except (AttributeError, KeyError, TypeError, ValueError) as exc:
             raise AgentFileError(f"{path}: inconsistent agent file ({exc})") from exc
         agent.alpha = agent.alpha_schedule(agent.episodes)
         agent.epsilon = agent.epsilon_schedule(agent.episodes)

@@ -40,6 +40,18 @@ FORMAT = "dexgrip.agent"
 FORMAT_VERSION = 1
 _META_KEY = "__metadata__"
 _REQUIRED = ("format", "format_version", "algorithm", "dexgrip_version")
+#: The JSON type of each metadata entry (where present).
+_META_TYPES: dict[str, type | tuple[type, ...]] = {
+    "format_version": int,
+    "algorithm": str,
+    "dexgrip_version": str,
+    "module": str,
+    "hyperparameters": dict,
+    "observation_space": dict,
+    "action_space": dict,
+    "state": dict,
+}
+_JSON_NAMES = {dict: "an object", str: "a string", int: "an integer"}
 
 
 class AgentFileError(ValueError):
@@ -98,7 +110,8 @@ def read_agent_file(
     """Read an agent file; returns ``(arrays, metadata)``.
 
     Raises :class:`FormatVersionError` for another format version, :class:`AgentFileError` for a
-    missing, truncated, corrupt or foreign file, or when ``algorithm`` is given and differs.
+    missing, truncated, corrupt or foreign file (metadata entries of the wrong JSON type, NaN or
+    infinite values in a float array), or when ``algorithm`` is given and differs.
     """
     path = Path(path)
     if not path.is_file():
@@ -130,11 +143,30 @@ def read_agent_file(
         meta = json.loads(blob.tobytes().decode("utf-8"))
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise AgentFileError(f"{path}: corrupt metadata ({exc})") from exc
-    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+    if not isinstance(meta, dict):
+        raise AgentFileError(
+            f"{path}: not a dexgrip agent file (its metadata is a JSON {type(meta).__name__}, "
+            "not an object)"
+        )
+    if meta.get("format") != FORMAT:
         raise AgentFileError(f"{path}: not a dexgrip agent file (format {meta.get('format')!r})")
     missing = [k for k in _REQUIRED if k not in meta]
     if missing:
         raise AgentFileError(f"{path}: metadata lacks {missing}")
+    for key, want in _META_TYPES.items():
+        value = meta.get(key)
+        if key in meta and (not isinstance(value, want) or isinstance(value, bool)):
+            raise AgentFileError(
+                f"{path}: corrupt metadata: {key!r} is {value!r}, not {_JSON_NAMES[want]}; "
+                "give a file an agent's save() wrote"
+            )
+    for name, arr in arrays.items():
+        if arr.dtype.kind in "fc" and not np.isfinite(arr).all():
+            bad = int(arr.size - np.count_nonzero(np.isfinite(arr)))
+            raise AgentFileError(
+                f"{path}: array {name!r} holds {bad} of {arr.size} values that are NaN or "
+                "infinite; the agent diverged or the file is corrupt: retrain it"
+            )
     if meta["format_version"] != FORMAT_VERSION:
         raise FormatVersionError(
             f"{path}: agent file format version {meta['format_version']!r}, but this dexgrip "
