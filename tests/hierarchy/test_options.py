@@ -18,6 +18,7 @@ from dexgrip.envs.scripted import SCRIPTS
 from dexgrip.hierarchy.options import (
     SKILL_ACTION_SPACE,
     SKILL_OBSERVATION_SPACE,
+    Option,
     OptionSet,
     OptionSetError,
     hand_coded_option,
@@ -179,6 +180,74 @@ def test_bad_manifests(tmp_path: Path, make_agent_options) -> None:
     (folder / "manifest.json").write_text(json.dumps(manifest))
     with pytest.raises(OptionSetError, match="source 'magic'"):
         OptionSet.load(folder)
+
+
+def _skill_agent(skill: str, seed: int) -> SarsaLambda:
+    agent = SarsaLambda(
+        SKILL_OBSERVATION_SPACE, SKILL_ACTION_SPACE, alpha=0.1, gamma=0.9, epsilon=0.1, seed=seed
+    )
+    agent.labels["skill"] = skill  # as train_skill labels it
+    return agent
+
+
+def test_a_manifest_that_swaps_two_skills_agents_is_refused(tmp_path: Path) -> None:
+    opts = OptionSet([Option(s, _skill_agent(s, i)) for i, s in enumerate(dexgrip.SKILLS)])
+    folder = opts.save(tmp_path / "opts")
+    assert OptionSet.load(folder)[3].policy.labels == {"skill": "rotate_x_neg"}
+    path = folder / "manifest.json"
+    good = json.loads(path.read_text())
+    # the entries' files swapped, SHA-256 and all: every entry is consistent with its file
+    swapped = json.loads(json.dumps(good))
+    a, b = swapped["options"][3], swapped["options"][4]
+    a["file"], b["file"], a["sha256"], b["sha256"] = b["file"], a["file"], b["sha256"], a["sha256"]
+    path.write_text(json.dumps(swapped))
+    with pytest.raises(OptionSetError, match=r"option 'rotate_x_neg' points at .*rotate_y_neg"):
+        OptionSet.load(folder)
+    # the files renamed too (names and hashes all agree): the agent's own label tells
+    path.write_text(json.dumps(good))
+    x, y = folder / "rotate_x_neg.npz", folder / "rotate_y_neg.npz"
+    tmp = folder / "tmp.npz"
+    x.rename(tmp)
+    y.rename(x)
+    tmp.rename(y)
+    for entry in good["options"][3:5]:
+        entry["sha256"] = hashlib.sha256((folder / entry["file"]).read_bytes()).hexdigest()
+    path.write_text(json.dumps(good))
+    with pytest.raises(
+        OptionSetError,
+        match=r"rotate_x_neg.npz: holds the agent of skill 'rotate_y_neg', but .*manifest.json "
+        r"lists it as skill 'rotate_x_neg'",
+    ):
+        OptionSet.load(folder)
+    with pytest.raises(ValueError, match="trained for skill 'lift'"):
+        Option("lower", _skill_agent("lift", 0))
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "match"),
+    [
+        ("until_state_change", "no", "until_state_change='no' must be true or false"),
+        ("home_at_end", 1, "home_at_end=1 must be true or false"),
+        ("max_steps", 1e12, r"max_steps=1000000000000\.0 must be a whole number"),
+        ("max_steps", 40.5, "max_steps=40.5 must be a whole number"),
+        ("max_steps", 10**12, "max_steps=1000000000000 is more than 1000"),
+        ("max_steps", True, "max_steps=True must be a whole number"),
+        ("quantum", "2", "quantum='2' must be a whole number"),
+    ],
+)
+def test_manifest_settings_of_the_wrong_type_or_size_are_refused(
+    tmp_path: Path, make_agent_options, key: str, value: object, match: str
+) -> None:
+    folder = make_agent_options().save(tmp_path / "opts")
+    manifest = json.loads((folder / "manifest.json").read_text())
+    manifest["options"][5][key] = value
+    (folder / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(
+        OptionSetError, match=rf"manifest.json: option 'rotate_right' has bad settings .*{match}"
+    ):
+        OptionSet.load(folder)
+    with pytest.raises((TypeError, ValueError), match=match):
+        hand_coded_option("rotate_right", **{key: value})
 
 
 def test_agent_for_other_spaces_is_refused(tmp_path: Path, make_agent_options) -> None:

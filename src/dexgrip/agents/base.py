@@ -105,6 +105,10 @@ class BaseAgent(abc.ABC):
         epsilon: exploration rate of the epsilon-greedy behaviour policy in [0, 1], float or
             schedule.
         seed: seed of the agent's own ``np.random.Generator`` (PCG64); ``None`` = fresh entropy.
+
+    Attributes:
+        labels: string labels saved with the agent and read back (e.g. ``{"skill": "lift"}``,
+            what a trainer learned it for); the agent itself never reads them.
     """
 
     algorithm: ClassVar[str] = ""
@@ -137,6 +141,7 @@ class BaseAgent(abc.ABC):
         self.alpha = self.alpha_schedule(0)
         self.epsilon = self.epsilon_schedule(0)
         self._in_episode = False
+        self.labels: dict[str, str] = {}
 
     # --- protocol -------------------------------------------------------------------------
     @abc.abstractmethod
@@ -219,6 +224,7 @@ class BaseAgent(abc.ABC):
             "hyperparameters": {k: _encode(v) for k, v in self.hyperparameters().items()},
             "observation_space": space_to_dict(self.observation_space),
             "action_space": space_to_dict(self.action_space),
+            "labels": {str(k): str(v) for k, v in self.labels.items()},
             "state": {
                 "episodes": self.episodes,
                 "total_steps": self.total_steps,
@@ -267,6 +273,10 @@ class BaseAgent(abc.ABC):
             agent.episodes = int(state["episodes"])
             agent.total_steps = int(state["total_steps"])
             agent.rng.bit_generator.state = state["rng"]
+            labels = meta.get("labels", {})  # files written before labels existed have none
+            if not all(isinstance(v, str) for v in labels.values()):
+                raise ValueError(f"labels must be strings, got {labels}")
+            agent.labels = dict(labels)
         except (AttributeError, KeyError, TypeError, ValueError) as exc:
             raise AgentFileError(f"{path}: inconsistent agent file ({exc})") from exc
         agent.alpha = agent.alpha_schedule(agent.episodes)

@@ -50,6 +50,7 @@ _META_TYPES: dict[str, type | tuple[type, ...]] = {
     "observation_space": dict,
     "action_space": dict,
     "state": dict,
+    "labels": dict,
 }
 _JSON_NAMES = {dict: "an object", str: "a string", int: "an integer"}
 

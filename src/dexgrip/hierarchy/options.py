@@ -39,6 +39,7 @@ the SHA-256 recorded in its manifest.
 from __future__ import annotations
 
 import hashlib
+import numbers
 import os
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field, fields, replace
@@ -64,6 +65,11 @@ TWIST_SKILLS = ("rotate_right", "rotate_left")
 #: The initiation sets ``twist_initiation`` may give the twists.
 TWIST_INITIATION_SETS = ("top", "held", "any")
 OBSERVATIONS = ("measured", "both")
+#: The most low-level steps an option may take (``max_steps``): 200 s of the gripper at its
+#: 0.2 s control period, where the whole task takes about 60 (the paper).
+MAX_OPTION_STEPS = 1000
+_INT_SETTINGS = ("max_steps", "min_steps", "quantum")
+_BOOL_SETTINGS = ("until_state_change", "stop_at_home", "home_at_end")
 MANIFEST_FORMAT = "dexgrip.optionset"
 MANIFEST_VERSION = 1
 
@@ -140,6 +146,30 @@ class Option:
     def __post_init__(self) -> None:
         if self.skill not in SKILLS:
             raise ValueError(f"unknown skill {self.skill!r}; choose one of {SKILLS}")
+        for name in _INT_SETTINGS:
+            value = getattr(self, name)
+            if not isinstance(value, numbers.Integral) or isinstance(value, bool | np.bool_):
+                raise TypeError(
+                    f"option {self.skill}: {name}={value!r} must be a whole number of steps"
+                )
+            object.__setattr__(self, name, int(value))
+        for name in _BOOL_SETTINGS:
+            value = getattr(self, name)
+            if not isinstance(value, bool | np.bool_):
+                raise TypeError(f"option {self.skill}: {name}={value!r} must be true or false")
+            object.__setattr__(self, name, bool(value))
+        if self.max_steps > MAX_OPTION_STEPS:
+            raise ValueError(
+                f"option {self.skill}: max_steps={self.max_steps} is more than "
+                f"{MAX_OPTION_STEPS} low-level steps ({MAX_OPTION_STEPS * 0.2:.0f} s of the "
+                "gripper); use a smaller max_steps"
+            )
+        trained_for = getattr(self.policy, "labels", {}).get("skill")
+        if isinstance(self.policy, BaseAgent) and trained_for not in (None, self.skill):
+            raise ValueError(
+                f"option {self.skill}: its agent was trained for skill {trained_for!r}; give "
+                f"the agent of {self.skill}"
+            )
         if not self.initiation:
             object.__setattr__(self, "initiation", default_initiation(self.skill))
         if self.observation not in OBSERVATIONS:
@@ -408,6 +438,11 @@ class OptionSet(Sequence[Option]):
                 options.append(option)
                 continue
             file = folder / str(entry.get("file", f"{skill}.npz"))
+            if file.name != f"{skill}.npz":
+                raise OptionSetError(
+                    f"{path}: option {skill!r} points at agent file {file.name!r}; OptionSet.save "
+                    f"names it {skill}.npz (were two entries swapped?); freeze the options again"
+                )
             if not file.is_file():
                 raise OptionSetError(f"{file}: agent file of skill {skill!r} is missing")
             if not isinstance(entry.get("sha256"), str):
@@ -429,6 +464,12 @@ class OptionSet(Sequence[Option]):
                 )
             except AgentFileError as exc:
                 raise OptionSetError(f"{file}: cannot be used as skill {skill!r}: {exc}") from exc
+            trained_for = agent.labels.get("skill")
+            if trained_for is not None and trained_for != skill:
+                raise OptionSetError(
+                    f"{file}: holds the agent of skill {trained_for!r}, but {path} lists it as "
+                    f"skill {skill!r}; freeze the options again from the run's skills"
+                )
             options.append(_option_from_manifest(path, skill, agent, term))
             files[skill] = file
         result = cls(options)

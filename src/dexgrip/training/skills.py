@@ -696,6 +696,7 @@ def train_skill(
         env_kwargs=env_kwargs,
     )
     agent = make_agent(env, cfg)
+    agent.labels["skill"] = skill  # saved with it: an option set checks it is used for this skill
     t0 = time.perf_counter()
     demo: dict[str, float] = {}
     try:
