@@ -112,6 +112,41 @@ def test_bad_options_stop_before_the_run_folder_is_made(
     assert not out.exists()  # so the corrected command can use the same --out
 
 
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["run", *HC, "--seed", "-1"], "--seed: -1: a seed must be an integer >= 0"),
+        (["run", *HC, "--set", "run.seed=-1"], "run.seed = -1: must be >= 0"),
+        (["train-orient", "--hand-coded", "--seed", "-2"], "a seed must be an integer >= 0"),
+        (["train-skill", "lift", "--seed", "-1"], "a seed must be an integer >= 0"),
+        (["evaluate", "--skill", "lift", "--seed", "-1"], "a seed must be an integer >= 0"),
+    ],
+)
+def test_a_negative_seed_is_refused_before_anything_is_made(
+    argv: list[str], needle: str, tmp_path: Path, cli_error: Callable[[list[str]], str]
+) -> None:
+    out = tmp_path / "run"
+    extra = [] if argv[0] == "evaluate" else ["--out", str(out)]
+    assert needle in cli_error([*argv, *extra])
+    assert not out.exists()
+
+
+def test_evaluate_names_an_agent_file_whose_q_table_is_nan(
+    tmp_path: Path, cli_error: Callable[[list[str]], str]
+) -> None:
+    import numpy as np
+
+    run = tmp_path / "run"
+    assert main(["run", "--out", str(run), *HC, "--no-plots"]) == 0
+    path = run / "orient_agent.npz"
+    with np.load(path, allow_pickle=False) as data:
+        arrays = {k: data[k] for k in data.files}
+    arrays["q"][...] = np.nan
+    np.savez(path, **arrays)
+    line = cli_error(["evaluate", str(run), "--episodes", "1"])
+    assert "orient_agent.npz: array 'q' holds" in line and "NaN or infinite" in line
+
+
 def test_sweep_ray_missing(tmp_path: Path, cli_error: Callable[[list[str]], str]) -> None:
     import importlib.util
 

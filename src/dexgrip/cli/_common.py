@@ -56,6 +56,17 @@ def nonneg_int(value: str) -> int:
     return n
 
 
+def seed_int(value: str) -> int:
+    """argparse type: a seed, an integer >= 0 (numpy's generators take no negative seeds)."""
+    try:
+        n = int(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{value!r} is not an integer seed") from None
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"{value}: a seed must be an integer >= 0")
+    return n
+
+
 def add_output_flags(p: argparse.ArgumentParser, *, out_help: str = "output folder") -> None:
     """``--out``, ``--force``, ``--quiet``."""
     p.add_argument("--out", type=Path, default=None, help=out_help)
@@ -91,7 +102,7 @@ def add_config_flags(p: argparse.ArgumentParser, *, skills: bool = True) -> None
         help="set any config key, e.g. --set orient.alpha=0.3 (repeatable)",
     )
     g.add_argument("--quick", action="store_true", help="a small budget: a few minutes")
-    g.add_argument("--seed", type=int, default=None, help="seed of the whole run (default 0)")
+    g.add_argument("--seed", type=seed_int, default=None, help="seed of the whole run (default 0)")
     g.add_argument("--episodes", type=nonneg_int, default=None, help="high-level training episodes")
     g.add_argument(
         "--eval-episodes",

@@ -16,7 +16,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from dexgrip.cli._common import CliError, echo, positive_int, skill_name
+from dexgrip.cli._common import CliError, echo, positive_int, seed_int, skill_name
 
 EPILOG = """examples:
   dexgrip hw check --interface socketcan --channel can0
@@ -65,7 +65,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     r.add_argument("--episodes", type=positive_int, default=1, help="episodes (default 1)")
     r.add_argument("--steps", type=positive_int, default=40, help="skill actions (--skill)")
     r.add_argument("--max-options", type=positive_int, default=50, help="high-level actions")
-    r.add_argument("--seed", type=int, default=0, help="seed (orientation asked of a sim)")
+    r.add_argument("--seed", type=seed_int, default=0, help="seed (orientation asked of a sim)")
     r.set_defaults(func=cmd_run)
 
     s = hw.add_parser("sim-controller", help="serve the simulated controller on a CAN channel")

@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from dexgrip.cli._common import CliError, echo, positive_int, skill_name
+from dexgrip.cli._common import CliError, echo, positive_int, seed_int, skill_name
 
 EPILOG = """examples:
   dexgrip render --skill rotate_right --steps 40 --out rr.mp4     # hand-coded gait
@@ -36,7 +36,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         "--max-options", type=positive_int, default=50, help="high-level actions at most"
     )
     p.add_argument("--start", choices=("rest", "grasp"), default=None, help="start posture")
-    p.add_argument("--seed", type=int, default=0, help="seed of the start")
+    p.add_argument("--seed", type=seed_int, default=0, help="seed of the start")
     p.add_argument("--width", type=positive_int, default=480)
     p.add_argument("--height", type=positive_int, default=360)
     p.add_argument("--camera", default=None, help="a camera of the scene (default: free)")

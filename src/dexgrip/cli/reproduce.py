@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from dexgrip.cli._common import CliError, echo, positive_int
+from dexgrip.cli._common import CliError, echo, positive_int, seed_int
 
 EPILOG = """examples:
   dexgrip reproduce fig5 --quick                   # tabular agents on rotate_right
@@ -30,7 +30,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", type=Path, default=None, help="folder (default runs/FIGURE)")
     p.add_argument("--quick", action="store_true", help="a small budget (for a first look)")
     p.add_argument("--episodes", type=positive_int, default=None, help="learning episodes")
-    p.add_argument("--seed", type=int, default=0, help="seed (fig5, fig6, timing)")
+    p.add_argument("--seed", type=seed_int, default=0, help="seed (fig5, fig6, timing)")
     p.add_argument("--seeds", default="0,1,2,3,4", help="fig7: comma list of seeds")
     p.add_argument("--options", type=Path, default=None, help="fig7: options folder")
     p.add_argument("--run", type=Path, default=None, help="timing: a finished run folder")

@@ -13,6 +13,7 @@ from dexgrip.cli._common import (
     echo,
     nonneg_int,
     positive_int,
+    seed_int,
     skill_name,
 )
 
@@ -43,7 +44,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         metavar="KEY=VALUE",
         help="a SkillTrainingConfig field, e.g. --set alpha=0.1 (repeatable)",
     )
-    p.add_argument("--seed", type=int, default=None, help="seed (default 0)")
+    p.add_argument("--seed", type=seed_int, default=None, help="seed (default 0)")
     p.add_argument("--episodes", type=nonneg_int, default=None, help="training episodes")
     p.add_argument(
         "--time-budget", type=float, default=None, metavar="S", help="wall s limit (0 = none)"

@@ -288,6 +288,7 @@ def resolve(layer: Mapping[str, Any], *, source: str = "config") -> PipelineConf
             "(that exists)"
         )
     for k, low in (
+        ("seed", 0),  # numpy's generators take no negative seeds
         ("workers", 1),
         ("checkpoint_every", 1),
         ("skill_eval_episodes", 1),
