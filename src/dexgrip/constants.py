@@ -17,6 +17,8 @@ Finger pair 1 is fingers 1 and 3 (facing each other along x), pair 2 is fingers 
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 N_FINGERS = 4
 ACTORS_PER_FINGER = 3
 N_ACTORS = N_FINGERS * ACTORS_PER_FINGER
@@ -78,6 +80,42 @@ SCENES: dict[str, str] = {
     "top_mounted": "scene_top_mounted.xml",
 }
 DEFAULT_SCENE = "upright"
+
+
+@dataclass(frozen=True)
+class IrReadings:
+    """How the infrared distance unit in the socket sees the ball in a scene.
+
+    All values are readings (``GripperState.ball_height``): metres from the sensor to the
+    ball's near side; "past" means further in the direction in which lifting moves the ball.
+
+    Attributes:
+        lift_sign: +1 where lifting moves the ball away from the sensor (upright: it looks up
+            at the ball from below), -1 where towards it (top-mounted: it looks down at a
+            ball that hangs in the grasp).
+        gamma: the ball is lifted (in the hand) at readings past this; a held ball whose
+            reading falls back before it has dropped.
+        bottom_height: at readings up to this (against the lifting direction) the ball is
+            down on its seat or support.
+        max_height: past this the sensor no longer sees the ball in the hand (it is lost).
+    """
+
+    lift_sign: int
+    gamma: float
+    bottom_height: float
+    max_height: float
+
+
+#: The readings of each scene (the defaults of ``dexgrip/Skill-v0``'s thresholds).
+#: upright: the ball reads 0.0753 on its seat and ~0.094 in the grasp; 0.3 (the cut-off)
+#: when the sensor sees nothing. top_mounted: ~0.036 in the grasp and 0.040 on the support
+#: of ``rest``; a held ball read at most 0.058 and a dropped one at least 0.12 (on the
+#: lowered support; 0.205 on the floor) under random actions, so 0.07 tells them apart.
+#: Hanging, the ball cannot move past the socket, so nothing is lost on the near side.
+IR_READINGS: dict[str, IrReadings] = {
+    "upright": IrReadings(lift_sign=1, gamma=0.083, bottom_height=0.078, max_height=0.13),
+    "top_mounted": IrReadings(lift_sign=-1, gamma=0.07, bottom_height=0.11, max_height=0.0),
+}
 
 #: Postures every backend can reset to (keyframe names in the model).
 POSTURES: tuple[str, ...] = ("rest", "grasp")

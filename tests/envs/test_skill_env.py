@@ -200,3 +200,42 @@ def test_lower_that_loses_the_ball_has_fallen() -> None:
     _, reward, term, _, info = env.step(48)
     assert term and info["dropped"] and reward == info["reward_terms"]["fall"] == -1.0
     env.close()
+
+
+@pytest.mark.parametrize("scene", sorted(dexgrip.constants.IR_READINGS))
+def test_the_drop_test_follows_each_scenes_ir_readings(scene: str) -> None:
+    """Held from the grasp start, a pause is no drop on either scene; opened, the ball falls,
+    and the env says dropped at the step the tips let go (the simulator's truth)."""
+    from dexgrip.backends import MujocoBackend
+
+    ir = dexgrip.constants.IR_READINGS[scene]
+    grasp_starts = [s for s in SKILLS if s != "lift"]
+    for skill in grasp_starts:
+        env = SkillEnv(skill, backend=MujocoBackend(scene=scene))
+        assert (env.scene, env.gamma, env.max_height) == (scene, ir.gamma, ir.max_height)
+        env.reset(seed=0)
+        for _ in range(3):
+            _, _, term, _, info = env.step(48)  # pause: the ball stays held
+            assert not term and not info["dropped"] and not info["touching_bottom"], skill
+        env.close()
+    env = SkillEnv("rotate_right", backend=MujocoBackend(scene=scene))
+    env.reset(seed=0)
+    for _ in range(10):
+        _, reward, term, _, info = env.step(dexgrip.envs.pair_to_action(6, 6))  # stretch
+        if term:
+            break
+        assert env.backend.ground_truth().tip_contacts > 0  # still held: not a drop
+    assert term and info["dropped"] and reward == -1.0
+    assert env.backend.ground_truth().tip_contacts == 0
+    env.close()
+
+
+def test_thresholds_in_the_wrong_order_for_the_scene_are_refused() -> None:
+    from dexgrip.backends import MujocoBackend
+
+    backend = MujocoBackend(scene="top_mounted")
+    with pytest.raises(ValueError, match="'top_mounted' needs bottom_height > gamma > max_height"):
+        SkillEnv("rotate_right", backend=backend, gamma=0.083, bottom_height=0.078, max_height=0.13)
+    with pytest.raises(ValueError, match="unknown scene 'sideways'"):
+        SkillEnv("rotate_right", backend=backend, scene="sideways")
+    backend.close()

@@ -10,7 +10,7 @@ import numpy as np
 from gymnasium import spaces
 
 from dexgrip.backends.base import Backend, GripperState
-from dexgrip.constants import N_ACTORS
+from dexgrip.constants import DEFAULT_SCENE, IR_READINGS, N_ACTORS
 from dexgrip.envs.actions import LATERAL_MODES, N_ACTIONS, ActionMapping
 from dexgrip.envs.levels import N_LEVELS, LevelGrid
 from dexgrip.envs.skills import skill_spec
@@ -82,6 +82,14 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
     the ball is down on its seat (height <= ``bottom_height``), a success unless it fell.
     Truncates after ``max_episode_steps`` (registration default 100).
 
+    "Height", "above" and "below" are the IR reading in the scene's lifting direction
+    (:data:`dexgrip.constants.IR_READINGS`): in the upright scene the sensor looks up at the
+    ball and lifting raises the reading; in ``top_mounted`` it looks down at a ball hanging in
+    the grasp, lifting lowers the reading, and a drop raises it past ``gamma``. The thresholds'
+    defaults are the scene's. On ``top_mounted`` a ball on the support of ``rest`` reads as in
+    the hand already (the sensor cannot tell it from a gripped one), so ``lift`` has no
+    meaningful reward there.
+
     ## Arguments
 
     | argument | default | meaning |
@@ -89,17 +97,20 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
     | ``skill`` | required | one of ``dexgrip.SKILLS`` |
     | ``backend`` | new ``MujocoBackend()`` | any :class:`~dexgrip.backends.Backend` |
     | ``obs_mode`` | ``"discrete"`` | ``"discrete"`` or ``"continuous"`` |
-    | ``gamma`` | 0.083 m | IR height above which the ball counts as lifted (seat: 0.075) |
+    | ``gamma`` | scene's: 0.083 m | IR height above which the ball is lifted (seat: 0.075) |
     | ``epsilon`` | 0.1 | reward per step while lifted |
-    | ``bottom_height`` | 0.078 m | IR height at or below which the ball touches the seat |
+    | ``bottom_height`` | scene's: 0.078 m | IR height at or below which the ball touches the seat |
     | ``max_descent`` | 0.010 m | fastest descent per step that ``lower`` counts as controlled |
-    | ``max_height`` | 0.13 m | above this the IR sensor no longer sees the ball in the hand: lost |
+    | ``max_height`` | scene's: 0.13 m | above this the IR sensor loses the ball in the hand: lost |
+    | ``scene`` | backend's ``scene`` | whose IR readings apply (default upright; values above) |
     | ``lateral_modes`` | skill default | ``(pair1, pair2)``, each ``"twist"`` or ``"shift"`` |
     | ``render_mode`` | None | ``"rgb_array"`` or ``"human"`` |
 
     ## Version History
 
-    * v0: initial version.
+    * v0: initial version. The drop test on ``top_mounted`` follows that scene's IR readings
+      (it used the upright scene's and reported a drop on the first step of every grasp
+      start); the upright scene is unchanged.
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array", "human"], "render_fps": 5}
@@ -110,19 +121,28 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
         *,
         backend: Backend | None = None,
         obs_mode: str = "discrete",
-        gamma: float = 0.083,
+        gamma: float | None = None,
         epsilon: float = 0.1,
-        bottom_height: float = 0.078,
+        bottom_height: float | None = None,
         max_descent: float = 0.010,
-        max_height: float = 0.13,
+        max_height: float | None = None,
         lateral_modes: tuple[str, str] | None = None,
         render_mode: str | None = None,
         render_size: tuple[int, int] = (480, 360),
+        scene: str | None = None,
     ) -> None:
         self.spec_ = skill_spec(skill)
         self.skill = skill
         if obs_mode not in OBS_MODES:
             raise ValueError(f"unknown obs_mode {obs_mode!r}; choose one of {OBS_MODES}")
+        if scene is None:
+            scene = str(getattr(backend, "scene", DEFAULT_SCENE))
+        if scene not in IR_READINGS:
+            raise ValueError(f"unknown scene {scene!r}; choose one of {tuple(IR_READINGS)}")
+        ir = IR_READINGS[scene]
+        gamma = ir.gamma if gamma is None else gamma
+        bottom_height = ir.bottom_height if bottom_height is None else bottom_height
+        max_height = ir.max_height if max_height is None else max_height
         for name, value in (
             ("gamma", gamma),
             ("epsilon", epsilon),
@@ -138,10 +158,15 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
                 f"gamma={gamma}, bottom_height={bottom_height}, max_descent={max_descent}, "
                 f"epsilon={epsilon}"
             )
-        if not bottom_height < gamma < max_height:
+        up = ir.lift_sign
+        if not up * bottom_height < up * gamma < up * max_height:
+            order = (
+                "bottom_height < gamma < max_height"
+                if up > 0
+                else ("bottom_height > gamma > max_height (the sensor looks down)")
+            )
             raise ValueError(
-                f"need bottom_height < gamma < max_height, got {bottom_height}, {gamma}, "
-                f"{max_height}"
+                f"scene {scene!r} needs {order}, got {bottom_height}, {gamma}, {max_height}"
             )
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             modes = self.metadata["render_modes"]
@@ -159,6 +184,8 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
         self.bottom_height = float(bottom_height)
         self.max_descent = float(max_descent)
         self.max_height = float(max_height)
+        self.scene = scene
+        self._up = float(up)  # +1: lifting raises the IR reading; -1: it lowers it
         self.render_mode = render_mode
         self.render_size = render_size
         self._owns_backend = backend is None
@@ -233,7 +260,12 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
 
     def _in_hand(self, height: float) -> bool:
         """The IR height says the ball is lifted and still in the hand."""
-        return self.gamma <= height <= self.max_height
+        up = self._up
+        return up * self.gamma <= up * height <= up * self.max_height
+
+    def _on_seat(self, height: float) -> bool:
+        """The IR height says the ball is down on its seat or support."""
+        return self._up * height <= self._up * self.bottom_height
 
     def _apply(self, action: int) -> None:
         """Move the commanded levels by ``action`` and send them (no waiting)."""
@@ -301,19 +333,23 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
             angle = math.degrees(float(turn @ self._axis))  # an IMU glitch (NaN) counts as 0
         kind = self.spec_.kind
         if kind == "lower":
-            descent = prev.ball_height - height
-            fell = descent > self.max_descent or not (height <= self.max_height)  # or lost
+            descent = self._up * (prev.ball_height - height)
+            fell = descent > self.max_descent or not (  # or lost
+                self._up * height <= self._up * self.max_height
+            )
             terms = {
                 "fall": -1.0 if fell else 0.0,
                 "lifted": 0.0 if fell else self.epsilon,
                 "progress": 1000.0 * max(descent, 0.0),
             }
-            done = fell or height <= self.bottom_height
+            done = fell or self._on_seat(height)
             return terms, angle, fell, done
         dropped = self._held and not lifted
         if lifted:
             self._held = True
-            progress = angle if kind == "rotate" else 1000.0 * (height - prev.ball_height)
+            progress = (
+                angle if kind == "rotate" else 1000.0 * self._up * (height - prev.ball_height)
+            )
             terms = {"below_gamma": 0.0, "lifted": self.epsilon, "progress": progress}
         else:
             terms = {"below_gamma": -1.0, "lifted": 0.0, "progress": 0.0}
@@ -328,7 +364,7 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
             "ball_euler": state.ball_euler,
             "angle_change": angle,
             "dropped": dropped,
-            "touching_bottom": state.ball_height <= self.bottom_height,
+            "touching_bottom": self._on_seat(state.ball_height),
             "reward_terms": terms,
             "levels": self._levels.copy(),
             "time": state.time,
