@@ -232,3 +232,31 @@ def test_reproduce_fig6_quick(tmp_path) -> None:
 
     assert main(["reproduce", "fig6", "--quick", "--out", str(tmp_path / "f6"), "--quiet"]) == 0
     assert (tmp_path / "f6" / "fig6.csv").is_file() and (tmp_path / "f6" / "fig6.png").is_file()
+
+
+def test_robustness_writes_its_report(tmp_path) -> None:
+    """``dexgrip robustness`` on the gaits: CSV, Markdown and PNG, one row per (range, skill or
+    task), each skill at 100% of its own nominal speed on the nominal gripper."""
+    import csv
+
+    from dexgrip.cli.main import main
+
+    out = tmp_path / "rob"
+    flags = ["--skill-episodes", "1", "--task-episodes", "1", "--randomized-only", "--quiet"]
+    code = main(["robustness", "--out", str(out), *flags])
+    assert code == 0
+    with (out / "robustness.csv").open(newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [(r["condition"], r["subject"]) for r in rows[:2]] == [
+        ("nominal", "lift"),
+        ("nominal", "rotate_x_pos"),
+    ]
+    assert {r["condition"] for r in rows} == {"nominal", "randomized"}
+    assert len(rows) == 2 * 9
+    nominal = [r for r in rows if r["condition"] == "nominal" and r["subject"] != "task"]
+    assert all(float(r["relative_speed"]) == 1.0 for r in nominal)
+    task = [r for r in rows if r["subject"] == "task"]
+    assert all(0.0 <= float(r["true_success_rate"]) <= 1.0 for r in task)
+    assert (out / "robustness.png").read_bytes()[:4] == b"\x89PNG"
+    assert "| condition |" in (out / "robustness.md").read_text()
+    assert main(["robustness", "--out", str(out), "--quiet"]) == 2  # not empty: refused

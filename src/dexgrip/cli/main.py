@@ -20,6 +20,7 @@ from dexgrip.cli import (
     plot,
     render,
     reproduce,
+    robustness,
     run,
     sweep,
     train_skill,
@@ -45,6 +46,7 @@ def build_parser() -> argparse.ArgumentParser:
     plot.add_parsers(sub)
     sweep.add_parsers(sub)
     reproduce.add_parsers(sub)
+    robustness.add_parsers(sub)
     hw.add_parsers(sub)
     return parser
 
