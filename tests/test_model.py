@@ -2,15 +2,23 @@
 
 from __future__ import annotations
 
+import re
+import shutil
+from dataclasses import fields
+from pathlib import Path
+
 import mujoco
 import numpy as np
 import pytest
 
 import dexgrip
+from dexgrip import _paths
 from dexgrip import constants as C
-from dexgrip.backends import MujocoBackend, SensorNoise
+from dexgrip.backends import MujocoBackend, PhysicsRanges, SensorNoise, SensorProfile
+from dexgrip.backends import model_facts as facts
 
 SCENES = tuple(C.SCENES)
+MODEL_DOC = Path(__file__).resolve().parents[1] / "docs" / "model.md"
 
 
 @pytest.fixture(params=SCENES)
@@ -150,3 +158,71 @@ def test_offscreen_frame_renders() -> None:
             pytest.skip(f"no OpenGL context for offscreen rendering here: {exc}")
         assert frame.shape == (120, 160, 3) and frame.dtype == np.uint8
         assert frame.std() > 5  # not a blank image
+
+
+def doc_block(name: str) -> str:
+    """The generated block ``name`` of docs/model.md (between its start and end markers)."""
+    text = MODEL_DOC.read_text(encoding="utf-8")
+    found = re.search(rf"<!-- {name}:start -->\n(.*?)<!-- {name}:end -->", text, re.DOTALL)
+    assert found, f"docs/model.md has no {name} block"
+    return found.group(1)
+
+
+def test_model_table_in_docs_matches_compiled_model() -> None:
+    assert doc_block("model-table") == facts.markdown_table(), (
+        "docs/model.md is stale: run python tools/model_table.py"
+    )
+
+
+def test_sensor_table_in_docs_matches_realistic_profile() -> None:
+    assert set(facts.SENSOR_SOURCES) == {f.name for f in fields(SensorProfile)}
+    assert doc_block("sensor-table") == facts.sensor_table(), (
+        "docs/model.md is stale: run python tools/model_table.py"
+    )
+
+
+def test_model_table_sees_an_xml_edit(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    models = tmp_path / "models"
+    shutil.copytree(_paths.models_dir(), models)
+    ball = models / "ball.xml"
+    text = ball.read_text(encoding="utf-8")
+    assert 'mass="0.1"' in text
+    ball.write_text(text.replace('mass="0.1"', 'mass="0.12"'), encoding="utf-8")
+    monkeypatch.setattr(_paths, "_PACKAGE_MODELS", models)
+    mass = {f.quantity: f.value for f in facts.model_facts("upright")}["ball mass"]
+    assert mass == pytest.approx(0.12)
+    assert doc_block("model-table") != facts.markdown_table()
+
+
+def _moves(spec_body: mujoco.MjsBody) -> bool:
+    """True when the body or one of its ancestors has a joint (its mass matters)."""
+    body = spec_body
+    while body is not None and body.name != "world":
+        if body.joints:
+            return True
+        body = body.parent
+    return False
+
+
+def test_physical_sanity(scene: str) -> None:
+    m = load(scene)
+    ball = m.body(C.BALL_BODY)
+    assert ball.mass[0] == pytest.approx(0.1)
+    # MuJoCo raises any contact time constant below 2 timesteps to 2 timesteps, silently.
+    floor = 2 * m.opt.timestep
+    soft = {m.geom(g).name: m.geom_solref[g, 0] for g in range(m.ngeom)}
+    assert all(v >= floor - 1e-12 for v in soft.values()), (floor, soft)
+    assert np.all(m.jnt_solref[:, 0] >= floor - 1e-12)
+    # torsional friction is a length: below the tip's radius, even at the randomised maximum
+    tip_radius = 0.011
+    for g in facts.tip_geoms(m):
+        assert m.geom_size[g, 0] == pytest.approx(tip_radius)
+        assert m.geom_friction[g, 1] * PhysicsRanges().tip_torsion[1] < tip_radius
+    # every visual geom of a moving body is massless, or its body's mass comes from <inertial>
+    spec = mujoco.MjSpec.from_file(str(dexgrip.model_path(scene)))
+    for geom in spec.geoms:
+        if geom.group == 2 and _moves(geom.parent):
+            assert geom.mass == 0 or geom.parent.explicitinertial, geom.name
+    ball_spec = spec.body(C.BALL_BODY)
+    assert ball_spec.explicitinertial and ball_spec.mass == pytest.approx(ball.mass[0])
+    np.testing.assert_allclose(ball.inertia, ball_spec.inertia)
