@@ -20,7 +20,13 @@ from dexgrip.backends.can.protocol import (
     Mode,
 )
 from dexgrip.backends.can.simulated_controller import main as controller_main
-from dexgrip.backends.can.testing import ThreadGuard, ToyGripper, sim_rig, unique_channel
+from dexgrip.backends.can.testing import (
+    ThreadGuard,
+    ToyGripper,
+    sim_rig,
+    toy_postures,
+    unique_channel,
+)
 from dexgrip.constants import N_ACTORS
 
 pytestmark = pytest.mark.timeout(30)
@@ -79,9 +85,10 @@ def test_reset_reaches_the_controller_with_posture_quat_and_seed() -> None:
         q = np.array([0.0, 1.0, 0.0, 0.0])
         state = be.reset("grasp", ball_quat=q, seed=5)
         assert be.active and state.step == 0
-        np.testing.assert_allclose(state.actor_positions, np.tile([0.0, 0.2, 0.6], 4), atol=1e-4)
+        grasp = toy_postures()["grasp"]
+        np.testing.assert_allclose(state.actor_positions, grasp, atol=1e-4)
         np.testing.assert_allclose(np.abs(state.ball_quat), q, atol=1e-4)
-        assert state.ball_height == pytest.approx(0.02 + 0.002, abs=2e-5)
+        assert state.ball_height == pytest.approx(0.02 + 0.01 * grasp[1::3].mean(), abs=2e-5)
         assert toy.resets == 2  # start + this reset
         assert ctl.state == ControllerState.ACTIVE
         with pytest.raises(ValueError, match="unknown posture"):
@@ -93,7 +100,9 @@ def test_command_clips_to_limits_and_rate_limits_per_cycle() -> None:
         s = be.reset("rest")
         want = s.actor_positions + 5.0  # far beyond the limits
         sent = be.command(want)
-        np.testing.assert_allclose(sent, np.minimum(s.actor_positions + 0.1, be.actor_high))
+        np.testing.assert_allclose(
+            sent, np.minimum(s.actor_positions + 0.1, be.actor_high), atol=1e-4
+        )
         state = be.advance()
         np.testing.assert_allclose(state.actor_targets, sent)
         np.testing.assert_allclose(ctl._targets, sent, atol=1e-4)  # what the controller got
@@ -193,7 +202,9 @@ def test_user_bus_is_not_shut_down_and_close_is_idempotent() -> None:
         be.reset()
         be.close()
         be.close()
-        bus.send(can.Message(arbitration_id=0x701, data=bytes(6), is_extended_id=False))
+        bus.send(
+            can.Message(arbitration_id=FrameId.PC_HEARTBEAT, data=bytes(6), is_extended_id=False)
+        )
         with pytest.raises(HardwareError, match="closed"):
             be.advance()
 
@@ -229,8 +240,8 @@ def test_no_controller_on_the_bus() -> None:
 
 def test_controller_of_another_protocol_version_is_refused() -> None:
     channel = unique_channel()
-    with SimulatedController(ToyGripper(), interface="virtual", channel=channel, version=(2, 0)):
-        with pytest.raises(HardwareError, match=r"protocol 2\.0, dexgrip speaks 1\.0"):
+    with SimulatedController(ToyGripper(), interface="virtual", channel=channel, version=(3, 0)):
+        with pytest.raises(HardwareError, match=r"protocol 3\.0, dexgrip speaks 2\.0"):
             CanBackend("virtual", channel)
 
 
@@ -242,7 +253,8 @@ def test_controller_clips_targets_outside_its_own_limits() -> None:
         SimulatedController(toy, interface="virtual", channel=channel) as ctl,
         can.Bus(interface="virtual", channel=channel) as pc,
     ):
-        pc.send(codec.finger_command(1, [0.0, 3.0, 0.0], counter=1))
+        # the activation frame (FaultReset=1): a READY controller ignores plain POSITION
+        pc.send(codec.finger_command(1, [0.0, 3.0, 0.0], counter=1, fault_reset=True))
         got = None
         deadline = time.monotonic() + 2.0
         while time.monotonic() < deadline:

@@ -136,7 +136,8 @@ def test_duplicated_frames_change_nothing(clean_run: np.ndarray) -> None:
     rx.duplicate = {int(f) for f in FrameId}
     with sim_rig(controller={"tx_filter": tx, "rx_filter": rx}) as (ctl, be):
         rows = episode(be)
-        assert ctl.stats["resets"] == 2  # a duplicated ResetRequest resets twice: idempotent
+        assert ctl.stats["resets"] == 1  # a duplicated ResetRequest is a repeat: done once
+        assert ctl.stats["reset_repeated"] >= 1
     np.testing.assert_allclose(rows, clean_run)
 
 
@@ -284,6 +285,9 @@ def test_bus_error_on_send() -> None:
                 bus.fail_send = True
                 with pytest.raises(HardwareError, match="bus error sending 0x201.*bus-off"):
                     be.command(be.read().actor_targets)
+                    be.advance()  # the set goes out here if command() deferred it
+                with pytest.raises(HardwareError, match="holds after an earlier error"):
+                    be.advance()
                 bus.fail_send = False
                 be.reset("rest")
                 be.advance()
@@ -362,6 +366,14 @@ def test_operator_emergency_stop_mid_episode_latches_until_explicit_reset() -> N
         with pytest.raises(HardwareError, match="reset_emergency_stop"):
             be.reset("grasp")  # a reset does not clear it
         assert ctl.state == ControllerState.ESTOP
+        # software may not release the operator's stop (ISO 13850): only the local reset does
+        with pytest.raises(HardwareError, match="operator can only be released at the gripper"):
+            be.reset_emergency_stop()
+        assert ctl.state == ControllerState.ESTOP and ctl.stats["release_refused"] == 0
+        ctl.reset_local_stop()
+        assert ctl.wait_until(lambda c: c.state == ControllerState.READY)
+        with pytest.raises(HardwareError, match="reset_emergency_stop"):
+            be.reset("grasp")  # the PC's latch stays until acknowledged
         be.reset_emergency_stop()
         assert ctl.state == ControllerState.READY and not be.emergency_stopped
         be.reset("grasp")
@@ -431,5 +443,7 @@ def test_emergency_stop_frame_lost_is_still_seen_in_the_status() -> None:
         with pytest.raises(HardwareError, match="emergency stop"):
             be.reset("grasp")
         assert time.monotonic() - start < 1.0  # no waiting for the reset timeout
+        ctl.reset_local_stop()
+        assert ctl.wait_until(lambda c: c.state == ControllerState.READY)
         be.reset_emergency_stop()
         be.reset("grasp")

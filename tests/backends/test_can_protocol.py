@@ -131,15 +131,15 @@ def test_bad_frames_raise_only_protocol_errors(codec: Codec) -> None:
 
 def test_dbc_of_another_version_is_refused(tmp_path: Path) -> None:
     text = p.DBC_PATH.read_text()
-    other = tmp_path / "v2.dbc"
-    other.write_text(text.replace('VERSION "dexgrip-can 1.0"', 'VERSION "dexgrip-can 2.0"'))
-    with pytest.raises(ProtocolError, match=r"2\.0, this dexgrip speaks 1\.0"):
+    other = tmp_path / "v3.dbc"
+    other.write_text(text.replace('VERSION "dexgrip-can 2.0"', 'VERSION "dexgrip-can 3.0"'))
+    with pytest.raises(ProtocolError, match=r"3\.0, this dexgrip speaks 2\.0"):
         Codec(other)
-    minor = tmp_path / "v1_3.dbc"
-    minor.write_text(text.replace('VERSION "dexgrip-can 1.0"', 'VERSION "dexgrip-can 1.3"'))
-    assert Codec(minor).version == (1, 3)  # minor versions only add frames
+    minor = tmp_path / "v2_3.dbc"
+    minor.write_text(text.replace('VERSION "dexgrip-can 2.0"', 'VERSION "dexgrip-can 2.3"'))
+    assert Codec(minor).version == (2, 3)  # minor versions only add frames
     foreign = tmp_path / "foreign.dbc"
-    foreign.write_text(text.replace('VERSION "dexgrip-can 1.0"', 'VERSION "vendor 7"'))
+    foreign.write_text(text.replace('VERSION "dexgrip-can 2.0"', 'VERSION "vendor 7"'))
     with pytest.raises(ProtocolError, match="not 'dexgrip-can'"):
         Codec(foreign)
 
@@ -155,8 +155,11 @@ def test_dbc_missing_a_frame_is_refused(tmp_path: Path) -> None:
         Codec(tmp_path / "nope.dbc")
 
 
-def test_counter_wraps() -> None:
-    assert p.counter_next(255) == 0 and p.counter_next(0) == 1
+def test_pc_counter_skips_the_reserved_none_value() -> None:
+    assert p.counter_next(255) == 1 and p.counter_next(0) == 1 and p.counter_next(1) == 2
+    seen = {p.counter_next(c) for c in range(256)}
+    assert p.COUNTER_NONE not in seen and seen == set(range(1, 256))
+    assert p.rolling_next(255) == 0
 
 
 def test_frame_bits_worst_case() -> None:
@@ -169,7 +172,7 @@ def test_frame_bits_worst_case() -> None:
 
 def test_bus_load_per_control_cycle(codec: Codec) -> None:
     hw = p.bits_per_cycle(codec, control_period=0.2, burst_rate=50.0, imu_on_bus=False)
-    assert hw == {"pc": 770, "controller": 6940, "total": 7710, "burst": 675}
+    assert hw == {"pc": 770, "controller": 6980, "total": 7750, "burst": 675}
     sim = p.bits_per_cycle(codec, control_period=0.2, burst_rate=50.0, imu_on_bus=True)
-    assert sim["total"] == 13110
+    assert sim["total"] == 13150
     assert sim["total"] / 0.2 / 500_000 < 0.15  # < 15 % of a 500 kbit/s bus

@@ -41,6 +41,10 @@ class GripperState:
         time: backend clock at the reading, seconds (simulated time, or monotonic time on hardware).
         imu_time: time of the IMU sample the orientation came from, seconds, same clock.
         step: number of control periods advanced since the last reset.
+        faults: controller fault bits (``dexgrip.backends.can.protocol.Fault``); 0 where the
+            backend has no controller (simulation).
+        finger_status: per-finger status bits, fingers 1-4
+            (``dexgrip.backends.can.protocol.FingerStatus``); zeros in simulation.
     """
 
     actor_positions: NDArray[np.float64]
@@ -53,6 +57,8 @@ class GripperState:
     time: float = 0.0
     imu_time: float = 0.0
     step: int = 0
+    faults: int = 0
+    finger_status: tuple[int, ...] = (0, 0, 0, 0)
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,7 @@
   of ``gripper.dbc`` (shipped with the package);
 * :class:`CanBackend` - the :class:`~dexgrip.backends.base.Backend` over any python-can bus;
 * :mod:`~dexgrip.backends.can.imu` - IMU sources (:class:`SerialImu`, :class:`FakeImu`,
-  :class:`CanBusImu`);
+  :class:`CanBusImu`, :class:`NoImu`);
 * :class:`SimulatedController` - the controller contract in Python over any backend;
 * :mod:`~dexgrip.backends.can.recording` - BLF/ASC record and replay.
 
@@ -14,7 +14,14 @@ See ``docs/can_protocol.md``.
 from typing import TYPE_CHECKING, Any
 
 from dexgrip.backends.can.backend import CanBackend, CanBackendConfig, sim_settings
-from dexgrip.backends.can.imu import CanBusImu, FakeImu, ImuSample, ImuSource, SerialImu
+from dexgrip.backends.can.imu import (
+    CanBusImu,
+    FakeImu,
+    ImuSample,
+    ImuSource,
+    NoImu,
+    SerialImu,
+)
 from dexgrip.backends.can.protocol import DBC_PATH, PROTOCOL_VERSION, Codec, FrameId
 
 if TYPE_CHECKING:
@@ -42,6 +49,7 @@ __all__ = [
     "FrameId",
     "ImuSample",
     "ImuSource",
+    "NoImu",
     "SerialImu",
     "SimulatedController",
     "sim_settings",

@@ -1,15 +1,18 @@
 """``CanBackend``: the gripper behind the CECX controller, over any python-can interface.
 
-Lifecycle::
+Lifecycle (the safety states of :class:`~dexgrip.backends.can.safety.SafetyMachine`)::
 
-    configure   (constructor)  bus open, receive thread and PC heartbeat running, controller
-                               heartbeat and protocol version checked, feedback readable,
+    CONFIGURED  (constructor)  bus open, receive thread and PC heartbeat running, controller
+                               heartbeat, protocol version and boot id read, feedback readable,
                                no commands sent
-    activate    activate()     first command = the currently measured positions (no jump)
-    command / advance          targets clipped to the limits, then rate limited per cycle
-    deactivate  deactivate()   Mode=IDLE: the controller holds the targets in force
-    close       close()        deactivate, stop heartbeat thread, stop the Notifier, then
-                               shut the bus down (only a bus this backend opened)
+    ACTIVE      activate()     first command = the measured positions (or the posture's
+                               targets, rate limited from the measured positions): no jump
+                command / advance   targets clipped to the limits, rate limited per cycle
+    CONFIGURED  deactivate()   Mode=IDLE: the controller holds the targets in force
+    HOLD        any error      Mode=HOLD sent; commands refused until activate() or reset()
+    ESTOP       a stop         from the PC (confirmed, retried) or the operator; released by
+                               reset_emergency_stop() per the source's rule
+    CLOSED      close()        deactivate, PcHeartbeat STOPPING, stop the threads, bus down
 
 Timing model: ``advance()`` sends the command frames with a new rolling counter, then waits
 until the controller reports (``ControllerStatus.CounterEcho`` = that counter and
@@ -39,9 +42,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from dexgrip.backends.base import Backend, GripperState, HardwareError
-from dexgrip.backends.can.imu import CanBusImu, ImuSample, ImuSource
+from dexgrip.backends.can.imu import CanBusImu, ImuSample, ImuSource, NoImu
 from dexgrip.backends.can.protocol import (
+    COUNTER_NONE,
     FINGER_FEEDBACK_IDS,
+    HARDWARE_FAULTS,
     POSITION_MAX,
     POSITION_MIN,
     PROTOCOL_VERSION,
@@ -51,14 +56,16 @@ from dexgrip.backends.can.protocol import (
     EStopReason,
     EStopSource,
     Fault,
+    FingerStatus,
     FrameId,
     MalformedFrame,
     Mode,
-    PcState,
     ProtocolError,
     counter_next,
+    rolling_next,
 )
-from dexgrip.constants import ACTORS_PER_FINGER, N_ACTORS, N_FINGERS
+from dexgrip.backends.can.safety import Safety, SafetyMachine
+from dexgrip.constants import ACTOR_NAMES, ACTORS_PER_FINGER, N_ACTORS, N_FINGERS
 
 log = logging.getLogger(__name__)
 
@@ -68,6 +75,9 @@ log = logging.getLogger(__name__)
 DEFAULT_ACTOR_LOW = tuple(math.radians(d) for d in (-14.0, -16.0, 0.0)) * N_FINGERS
 DEFAULT_ACTOR_HIGH = tuple(math.radians(d) for d in (14.0, 16.0, 56.0)) * N_FINGERS
 
+_NOT_ACTIVE_STATES = (ControllerState.BOOT, ControllerState.READY, ControllerState.RESETTING)
+_HOLDING_STATES = (ControllerState.HOLD, ControllerState.FAULT, ControllerState.ESTOP)
+
 
 @dataclass(frozen=True)
 class CanBackendConfig:
@@ -76,19 +86,26 @@ class CanBackendConfig:
     control_period: float = 0.2  # controller seconds one advance() lasts
     actor_low: tuple[float, ...] = DEFAULT_ACTOR_LOW  # rad, (12,), position limits
     actor_high: tuple[float, ...] = DEFAULT_ACTOR_HIGH  # rad, (12,)
-    max_step: float = 0.5  # rad per actor per advance (rate limit); inf disables
+    max_step: float = 0.5  # rad per actor per control cycle (rate limit); inf disables
+    min_command_interval: float = 0.02  # command sets closer than this wait for advance()
     feedback_timeout: float = 0.5  # longest gap between ControllerStatus frames
     echo_timeout: float = 0.5  # longest wait for the counter echo of a command
     cycle_timeout: float | None = None  # longest advance(); None = max(5, 20 * control_period)
     connect_timeout: float = 2.0  # wait for the first controller heartbeat
+    boot_timeout: float = 5.0  # wait for the controller to leave BOOT
     reset_timeout: float = 10.0  # wait for a posture reset to finish
+    reset_resend: float = 0.5  # re-send a ResetRequest the controller shows no sign of
+    reset_tolerance: float = 0.15  # rad: every actor this close to the posture after a reset
     imu_timeout: float = 0.5  # oldest acceptable IMU sample at a reading
     require_imu: bool = True  # no (fresh) IMU sample is an error; else orientation is NaN
     heartbeat_period: float = 0.1  # PC heartbeat period
     retransmit: int = 3  # re-sends per cycle of a finger command frame the controller missed
+    estop_retry: float = 0.05  # re-send the PC's stop when not confirmed within this
+    estop_confirm_timeout: float = 0.5  # error when the controller never confirms the stop
     auto_activate: bool = True  # reset() activates the backend
-    #: Posture name -> the 12 targets (rad) the controller holds after a reset to it, so that
-    #: activation after reset() keeps them (else it holds the measured positions).
+    #: Posture name -> the 12 targets (rad) the controller holds after a reset to it: checked
+    #: after a reset and kept by the activation. None = the model's keyframes
+    #: (:func:`~dexgrip.backends.can.postures.model_postures`).
     postures: Mapping[str, tuple[float, ...]] | None = None
 
     def resolved_cycle_timeout(self) -> float:
@@ -96,6 +113,38 @@ class CanBackendConfig:
         if self.cycle_timeout is not None:
             return self.cycle_timeout
         return max(5.0, 20.0 * self.control_period)
+
+    def validate(self) -> None:
+        """Raise ``ValueError`` naming the first setting that is not a usable value."""
+        for name in (
+            "control_period",
+            "min_command_interval",
+            "feedback_timeout",
+            "echo_timeout",
+            "connect_timeout",
+            "boot_timeout",
+            "reset_timeout",
+            "reset_resend",
+            "reset_tolerance",
+            "imu_timeout",
+            "heartbeat_period",
+            "estop_retry",
+            "estop_confirm_timeout",
+            *(("cycle_timeout",) if self.cycle_timeout is not None else ()),
+        ):
+            value = getattr(self, name)
+            ok = isinstance(value, (int, float)) and math.isfinite(value)
+            ok = ok and (value >= 0 if name == "min_command_interval" else value > 0)
+            if not ok:
+                raise ValueError(
+                    f"{name} must be a finite number of seconds > 0, got {value!r}"
+                    if name != "reset_tolerance"
+                    else f"reset_tolerance must be a finite angle > 0 rad, got {value!r}"
+                )
+        if not (isinstance(self.max_step, (int, float)) and self.max_step > 0):
+            raise ValueError(f"max_step must be > 0 rad (inf disables), got {self.max_step!r}")
+        if not (isinstance(self.retransmit, int) and self.retransmit >= 0):
+            raise ValueError(f"retransmit must be an int >= 0, got {self.retransmit!r}")
 
 
 class _Receiver(can.Listener):
@@ -127,9 +176,11 @@ class CanBackend(Backend):
 
     Args:
         imu: where the ball orientation comes from; default :class:`CanBusImu` (IMU frames on the
-            bus, as the simulated controller sends them); a :class:`SerialImu` on hardware.
+            bus, as the simulated controller sends them); a :class:`SerialImu` on hardware;
+            :class:`NoImu` (with ``require_imu=False``) to run without one. The backend starts
+            it and closes it on :meth:`close`.
         record: path of a ``.blf`` / ``.asc`` log of every frame sent and received.
-        dbc: another DBC file (must be protocol version 1.x).
+        dbc: another DBC file (must be protocol version 2.x).
         clock: monotonic clock used for staleness checks (injectable for tests).
     """
 
@@ -155,10 +206,9 @@ class CanBackend(Backend):
             if unknown:
                 raise TypeError(f"unknown CanBackend settings {unknown}; known: {sorted(known)}")
             cfg = replace(cfg, **overrides)
+        cfg.validate()
         self.config = cfg
         self.control_period = float(cfg.control_period)
-        if not self.control_period > 0:
-            raise ValueError(f"control_period must be > 0 s, got {cfg.control_period}")
         self.actor_low = np.asarray(cfg.actor_low, dtype=np.float64)
         self.actor_high = np.asarray(cfg.actor_high, dtype=np.float64)
         if self.actor_low.shape != (N_ACTORS,) or self.actor_high.shape != (N_ACTORS,):
@@ -169,23 +219,32 @@ class CanBackend(Backend):
             raise ValueError(
                 f"actor limits must lie in the encodable range [{POSITION_MIN}, {POSITION_MAX}] rad"
             )
-        if not cfg.max_step > 0:
-            raise ValueError(f"max_step must be > 0 rad, got {cfg.max_step}")
+        if isinstance(imu, NoImu) and cfg.require_imu:
+            raise ValueError("imu=NoImu() needs require_imu=False (the orientation reads NaN)")
+        if cfg.postures is None:
+            from dexgrip.backends.can.postures import model_postures
+
+            self._postures: dict[str, NDArray[np.float64]] = {
+                k: np.asarray(v, dtype=np.float64) for k, v in model_postures().items()
+            }
+        else:
+            self._postures = {k: np.asarray(v, dtype=np.float64) for k, v in cfg.postures.items()}
 
         self.codec = Codec(dbc)
         self._clock = clock
         self._cond = threading.Condition()
         self._send_lock = threading.Lock()
+        self._hb_lock = threading.Lock()
         self.stats: Counter[str] = Counter()
-        self._closed = False
-        self._active = False
-        self._fault: str | None = None
-        self._estop: str | None = None
+        self.safety = SafetyMachine()
         self._rx_error: BaseException | None = None
-        self._counter = 0
+        self._counter = COUNTER_NONE
+        self._just_reset = False  # the current counter is a confirmed reset's
         self._step = 0
         self._targets = np.zeros(N_ACTORS)
+        self._cycle_base = np.zeros(N_ACTORS)  # targets in force at the start of this cycle
         self._sent = False  # the current targets were sent with the current counter
+        self._last_set_time = -math.inf
         # feedback, written by the receive thread
         self._positions = np.full(N_ACTORS, np.nan)
         self._finger_echo = [-1] * N_FINGERS
@@ -200,11 +259,13 @@ class CanBackend(Backend):
         self._reading_time = 0.0
         self._ctrl_heartbeat: dict[str, float] | None = None
         self._ctrl_heartbeat_time = -math.inf
+        self._boot_id: int | None = None
+        self._controller_change: str | None = None  # reboot / version change seen
+        self.controller_version: tuple[int, int] | None = None
         self._pc_hb_counter = 0
         self._estop_counter = 0
-        self._pc_state = PcState.CONFIGURED
+        self._releasing = False  # the PC is releasing its own stop: heartbeat says HOLD
 
-        self._own_imu = imu is None
         self.imu: ImuSource = CanBusImu() if imu is None else imu
         self._bus_imu = self.imu if isinstance(self.imu, CanBusImu) else None
 
@@ -238,48 +299,66 @@ class CanBackend(Backend):
     @property
     def active(self) -> bool:
         """Whether commands are being sent (between activate and deactivate)."""
-        return self._active
+        return self.safety.state is Safety.ACTIVE
+
+    @property
+    def _closed(self) -> bool:
+        return self.safety.state is Safety.CLOSED
 
     def activate(self, targets: ArrayLike | None = None) -> GripperState:
         """Start commanding without a jump: the first command holds the gripper where it is.
 
         That is the measured positions, or ``targets`` (rad) when the caller knows what the
-        controller already holds (after :meth:`reset`: the posture's targets, if configured in
-        ``postures``). The first command re-uses the current counter, so a lock-step controller
-        does not advance time; returns once all fingers echo it and the controller reports
-        ACTIVE. Clears a PC-side fault and a controller watchdog hold (FaultReset); an emergency
-        stop needs :meth:`reset_emergency_stop` first.
+        controller already holds (after :meth:`reset`: the posture's targets), rate limited to
+        ``max_step`` from the measured positions. Sent with ``FaultReset=1`` (the activation:
+        READY/HOLD/FAULT -> ACTIVE); after a confirmed reset it re-uses the reset's counter, so a
+        lock-step controller does not advance. Returns once all fingers echo it and the
+        controller reports ACTIVE. Clears a PC-side hold and, in the controller, latched faults
+        whose cause is gone; an emergency stop needs :meth:`reset_emergency_stop` first. A
+        rebooted controller is accepted here (its new boot id becomes the current one).
         """
         self._check_open()
         self._raise_if_estop()
+        self._accept_controller_change()
         cfg = self.config
-        with self._cond:
-            ok = self._cond.wait_for(
-                lambda: self._rx_error is not None or self._have_feedback(),
-                timeout=cfg.feedback_timeout,
-            )
-            self._raise_if_rx_error()
-            if not ok:
-                raise HardwareError(
-                    f"cannot activate: no feedback from the controller within "
-                    f"{cfg.feedback_timeout} s (need all 4 FingerFeedback frames and "
-                    "ControllerStatus)"
-                )
-            first = self._positions.copy() if targets is None else self.validate_targets(targets)
-            bursts = self._bursts
-        self._fault = None
-        self._targets = np.clip(first, self.actor_low, self.actor_high)
-        self._active = True
-        self._pc_state = PcState.ACTIVE
-        self._send_command(fault_reset=True)
-        counter = self._counter
-        timeout = cfg.feedback_timeout + cfg.echo_timeout
         try:
+            self._wait_out_boot("activate")
+            with self._cond:
+                ok = self._cond.wait_for(
+                    lambda: self._rx_error is not None or self._have_feedback(),
+                    timeout=cfg.feedback_timeout,
+                )
+                self._raise_if_rx_error()
+                if not ok:
+                    raise HardwareError(
+                        f"cannot activate: no feedback from the controller within "
+                        f"{cfg.feedback_timeout} s (need all 4 FingerFeedback frames and "
+                        "ControllerStatus)"
+                    )
+                measured = self._positions.copy()
+                bursts = self._bursts
+                reuse = (
+                    self._just_reset
+                    and self._status is not None
+                    and int(self._status["CounterEcho"]) == self._counter
+                )
+            first = measured if targets is None else self.validate_targets(targets)
+            first = self._limit(first, measured)
+            self._targets = np.clip(first, self.actor_low, self.actor_high)
+            self._cycle_base = self._targets.copy()
+            if not reuse:
+                self._counter = counter_next(self._counter)
+            self._just_reset = False
+            self.safety.to(Safety.ACTIVE)
+            self._send_command(fault_reset=True)
+            counter = self._counter
+            timeout = cfg.feedback_timeout + cfg.echo_timeout
             with self._cond:
                 ok = self._cond.wait_for(
                     lambda: (
                         self._rx_error is not None
-                        or self._estop is not None
+                        or self.safety.state is Safety.ESTOP
+                        or self._activation_refused(counter, bursts) is not None
                         or (
                             self._bursts > bursts
                             and all(e == counter for e in self._finger_echo)
@@ -292,36 +371,50 @@ class CanBackend(Backend):
                 )
                 self._raise_if_rx_error()
                 self._raise_if_estop()
+                refused = self._activation_refused(counter, bursts)
+                if refused is not None:
+                    raise HardwareError(refused)
                 if not ok:
+                    quiet = [f + 1 for f in range(N_FINGERS) if self._finger_echo[f] != counter]
                     raise HardwareError(
                         f"controller did not acknowledge activation (counter {counter}) within "
-                        f"{timeout} s ({self._describe_status()})"
+                        f"{timeout} s (fingers not echoing it: {quiet or 'none'}; "
+                        f"{self._describe_status()})"
                     )
             self._sent = False
             return self.read()
-        except HardwareError as exc:
-            self._enter_fault(str(exc))
+        except BaseException as exc:
+            self._enter_hold(_why(exc))
             raise
 
     def deactivate(self) -> None:
-        """Stop commanding: Mode=IDLE, the controller holds the targets in force."""
-        if self._active and not self._closed:
-            self._active = False
-            self._pc_state = PcState.CONFIGURED
+        """Stop commanding: Mode=IDLE, the controller holds the targets in force.
+
+        A hold or a latched stop stays latched (only activate()/reset() or
+        reset_emergency_stop() leave them).
+        """
+        if self.safety.state is Safety.ACTIVE:
+            self.safety.to(Safety.CONFIGURED)
             try:
-                self._send_command(mode=Mode.IDLE)
+                self._send_command(mode=Mode.IDLE, hold_on_error=False)
             except HardwareError as exc:
                 log.warning("deactivate could not reach the controller: %s", exc)
-        self._active = False
 
     def close(self) -> None:
-        """Deactivate, stop the heartbeat thread, the Notifier, then the bus. Idempotent."""
+        """Deactivate, send PcHeartbeat STOPPING, stop the heartbeat thread, the Notifier, the
+        IMU, then the bus. Idempotent."""
         if self._closed:
             return
         try:
             self.deactivate()
         finally:
-            self._closed = True
+            with self._hb_lock:
+                self.safety.to(Safety.CLOSED)
+            if self.bus is not None and self._hb_thread is not None:
+                try:
+                    self._send_heartbeat()  # STOPPING
+                except HardwareError:
+                    pass
             self._hb_stop.set()
             if self._hb_thread is not None:
                 self._hb_thread.join(timeout=2.0)
@@ -329,8 +422,7 @@ class CanBackend(Backend):
             if self._notifier is not None:
                 self._notifier.stop(timeout=2.0)
                 self._notifier = None
-            if self._own_imu or self._bus_imu is not None:
-                self.imu.close()
+            self.imu.close()
             if self._recorder is not None:
                 self._recorder.stop()
                 self._recorder = None
@@ -340,10 +432,10 @@ class CanBackend(Backend):
 
     # --- Backend interface ----------------------------------------------------------------
     def posture_targets(self, posture: str) -> NDArray[np.float64] | None:
-        """The configured targets of ``posture`` (``CanBackendConfig.postures``), if any."""
+        """The targets of ``posture`` (``CanBackendConfig.postures``, else the model's)."""
         self.check_posture(posture)
-        held = None if self.config.postures is None else self.config.postures.get(posture)
-        return None if held is None else np.asarray(held, dtype=np.float64)
+        held = self._postures.get(posture)
+        return None if held is None else held.copy()
 
     def reset(
         self,
@@ -354,162 +446,225 @@ class CanBackend(Backend):
     ) -> GripperState:
         """Ask the controller to move to ``posture`` and wait until it is done.
 
+        Waits out a controller in BOOT (``boot_timeout``), re-sends a request the controller
+        shows no sign of (``reset_resend``), takes the reset as done when ``CounterEcho`` shows
+        it in READY, and then checks that every actor is within ``reset_tolerance`` of the
+        posture (waiting while it still moves, up to ``reset_timeout``): a reset echoed early or
+        blocked ends in a :class:`HardwareError`, never in a silent wrong posture.
+
         ``ball_quat`` and ``seed`` go to the controller (a simulated one resets its ball and
         noise; the real PLC ignores them: the operator places the ball). Activates the backend
-        when ``auto_activate`` (the default); clears a PC-side fault, not an emergency stop.
+        when ``auto_activate`` (the default); clears a PC-side hold, not an emergency stop.
         """
         self.check_posture(posture)
         self._check_open()
         self._raise_if_estop()
-        if self._active:
-            self.deactivate()
-        self._fault = None
-        self._counter = counter_next(self._counter)
-        counter = self._counter
-        if ball_quat is not None:
-            self._send(self.codec.reset_quat(ball_quat))
-        self._send(
-            self.codec.reset_request(posture, counter, seed=seed, has_quat=ball_quat is not None)
-        )
-        deadline = time.monotonic() + self.config.reset_timeout
-        with self._cond:
-            while True:
-                self._raise_if_rx_error()
-                self._raise_if_estop()
-                st = self._status
-                if st is not None and int(st["State"]) == ControllerState.ESTOP:
-                    self._estop = self._estop or "emergency stop latched in the controller"
-                    self._raise_if_estop()
-                if (
-                    st is not None
-                    and int(st["CounterEcho"]) == counter
-                    and int(st["State"]) == ControllerState.READY
-                    and all(b == self._bursts for b in self._finger_burst)
-                    # fingers sent after the reset: received after a status that echoed it (the
-                    # burst before a reversed reset burst would otherwise pass as post-reset)
-                    and all(e == counter for e in self._finger_after_echo)
-                ):
-                    break
-                remaining = deadline - time.monotonic()
-                if remaining <= 0:
-                    raise HardwareError(
-                        f"reset to {posture!r} not confirmed within {self.config.reset_timeout} s "
-                        f"(controller status: {self._describe_status()})"
+        self._accept_controller_change()
+        self.deactivate()
+        cfg = self.config
+        try:
+            self._wait_out_boot(f"reset to {posture!r}")
+            self.safety.to(Safety.CONFIGURED)
+            self._counter = counter_next(self._counter)
+            counter = self._counter
+            self._just_reset = False
+            deadline = time.monotonic() + cfg.reset_timeout
+
+            def send_request() -> None:
+                if ball_quat is not None:
+                    self._send(self.codec.reset_quat(ball_quat))
+                self._send(
+                    self.codec.reset_request(
+                        posture, counter, seed=seed, has_quat=ball_quat is not None
                     )
-                self._cond.wait(timeout=min(remaining, 0.05))
+                )
+
+            send_request()
+            sent_at = time.monotonic()
+            with self._cond:
+                while True:
+                    self._raise_if_rx_error()
+                    self._raise_if_estop()
+                    st = self._status
+                    if st is not None and int(st["State"]) == ControllerState.FAULT:
+                        raise HardwareError(
+                            f"reset to {posture!r} refused: controller fault: "
+                            f"{_fault_names(int(st['Faults']))}; fix the cause, then reset()"
+                        )
+                    if (
+                        st is not None
+                        and int(st["CounterEcho"]) == counter
+                        and int(st["State"]) == ControllerState.READY
+                        and all(b == self._bursts for b in self._finger_burst)
+                        # fingers sent after the reset: received after a status that echoed it
+                        and all(e == counter for e in self._finger_after_echo)
+                    ):
+                        break
+                    now = time.monotonic()
+                    remaining = deadline - now
+                    if remaining <= 0:
+                        raise HardwareError(
+                            f"reset to {posture!r} not confirmed within {cfg.reset_timeout} s "
+                            f"(controller status: {self._describe_status()})"
+                        )
+                    busy = st is not None and (
+                        int(st["CounterEcho"]) == counter
+                        or int(st["State"]) == ControllerState.RESETTING
+                    )
+                    if not busy and now - sent_at >= cfg.reset_resend:
+                        self.stats["reset_resends"] += 1
+                        send_request()
+                        sent_at = now
+                    self._cond.wait(timeout=min(remaining, 0.02))
+                self._check_posture_reached(posture, deadline)
+            self._just_reset = True
+        except BaseException as exc:
+            if not isinstance(exc, HardwareError):
+                self._enter_hold(_why(exc))
+            raise
         self._step = 0
-        if self.config.auto_activate:
-            held = None if self.config.postures is None else self.config.postures.get(posture)
-            state = self.activate(held)
+        if cfg.auto_activate:
+            state = self.activate(self._postures.get(posture))
             self._step = 0
             return replace(state, step=0)
         return self.read()
 
     def command(self, targets: ArrayLike) -> NDArray[np.float64]:
         """Set the 12 targets (rad): clipped to the limits, then rate limited to ``max_step``
-        per actor from the last command sent; sends them now and returns what was sent.
+        per actor from the targets in force at the start of this control cycle (however often
+        it is called); sent now, or by :meth:`advance` when the last set went out less than
+        ``min_command_interval`` ago. Returns what is sent.
 
         Wrong shape / NaN / inf raise ``ValueError`` and change nothing.
         """
         clipped = self.validate_targets(targets)
         self._check_can_command()
-        step = self.config.max_step
-        limited = np.clip(clipped, self._targets - step, self._targets + step)
+        limited = self._limit(clipped, self._cycle_base)
         if np.any(limited != clipped):
             self.stats["rate_limited_commands"] += 1
         self._targets = limited
-        self._counter = counter_next(self._counter)
-        self._send_command()
+        if self._clock() - self._last_set_time < self.config.min_command_interval:
+            self._sent = False  # advance() sends the newest targets
+            self.stats["deferred_sets"] += 1
+        else:
+            self._counter = counter_next(self._counter)
+            try:
+                self._send_command()
+            except BaseException as exc:
+                self._enter_hold(_why(exc))
+                raise
         return limited.copy()
 
     def advance(self) -> GripperState:
         """Wait until the current command has been in force for one control period.
 
-        Re-sends the current targets with a new counter if :meth:`command` was not called since
-        the last advance. Raises :class:`HardwareError` on stale feedback, a counter that is not
-        echoed, a controller hold/fault/e-stop, a stale IMU or a bus error.
+        Sends the current targets with a new counter if they are not on the wire yet. Raises
+        :class:`HardwareError` on stale feedback, a counter that is not echoed, lost frames, a
+        controller hold/fault/e-stop/reboot, a stale IMU or a bus error; after any error
+        (Ctrl-C included) the backend holds.
         """
         self._check_can_command()
-        if not self._sent:
-            self._counter = counter_next(self._counter)
-            self._send_command()
-        self._sent = False
-        counter = self._counter
+        try:
+            if not self._sent:
+                self._counter = counter_next(self._counter)
+                self._send_command()
+            self._sent = False
+            state = self._wait_cycle(self._counter)
+        except BaseException as exc:
+            self._enter_hold(_why(exc))
+            raise
+        self._cycle_base = self._targets.copy()
+        return state
+
+    def _wait_cycle(self, counter: int) -> GripperState:
         cfg = self.config
         start = time.monotonic()
         deadline = start + cfg.resolved_cycle_timeout()
         retries = [0] * N_FINGERS
         retried_burst = -1
-        try:
-            with self._cond:
-                while True:
-                    self._raise_if_rx_error()
-                    self._raise_if_estop()
-                    now = time.monotonic()
-                    st = self._status
-                    echoed = st is not None and int(st["CounterEcho"]) == counter
-                    if echoed:
-                        self._raise_if_controller_holds(st)
-                    if echoed and float(st["CommandAge"]) >= cfg.control_period - 5e-4:
-                        burst = self._bursts
-                        missing = [
-                            f
-                            for f in range(N_FINGERS)
-                            if self._finger_echo[f] != counter or self._finger_burst[f] != burst
-                        ]
-                        if not missing:
-                            break
-                        lost = [f for f in missing if self._finger_echo[f] != counter]
-                        if lost and burst != retried_burst:  # command frame lost: re-send
-                            retried_burst = burst
-                            for f in lost:
-                                retries[f] += 1
-                                if retries[f] > cfg.retransmit:
-                                    raise HardwareError(
-                                        f"finger {f + 1} does not echo command counter {counter} "
-                                        f"after {cfg.retransmit} re-sends (echoes "
-                                        f"{self._finger_echo[f]}): FingerCommand{f + 1} frames "
-                                        "are lost"
-                                    )
-                                self.stats["retransmits"] += 1
-                                self._send_finger(f, Mode.POSITION, False)
-                    if self._clock() - self._status_time > cfg.feedback_timeout:
-                        raise HardwareError(
-                            f"feedback stale: no ControllerStatus frame for "
-                            f"{self._clock() - self._status_time:.3f} s (limit "
-                            f"{cfg.feedback_timeout} s); "
-                            "is the controller running?"
-                        )
-                    if not echoed and now - start > cfg.echo_timeout:
-                        echo = None if st is None else int(st["CounterEcho"])
-                        raise HardwareError(
-                            f"controller stopped echoing the command counter: sent {counter}, "
-                            f"it echoes {echo} after {now - start:.3f} s "
-                            f"(limit {cfg.echo_timeout} s)"
-                        )
-                    if now > deadline:
-                        raise HardwareError(
-                            f"cycle timeout: command {counter} not in force for "
-                            f"{cfg.control_period} s of controller time within "
-                            f"{cfg.resolved_cycle_timeout()} s ({self._describe_status()})"
-                        )
-                    self._cond.wait(timeout=min(0.05, max(1e-4, deadline - now)))
-                self._reading_time = self._status_time
-            self._step += 1
-            state = self.read()
-        except HardwareError as exc:
-            self._enter_fault(str(exc))
-            raise
-        return state
+        with self._cond:
+            first_burst = self._bursts
+            while True:
+                self._raise_if_rx_error()
+                self._raise_if_estop()
+                self._raise_if_controller_changed()
+                now = time.monotonic()
+                st = self._status
+                self._raise_if_hardware_fault()
+                echoed = st is not None and int(st["CounterEcho"]) == counter
+                if echoed:
+                    self._raise_if_controller_holds(st)
+                if echoed and float(st["CommandAge"]) >= cfg.control_period - 5e-4:
+                    burst = self._bursts
+                    missing = [
+                        f
+                        for f in range(N_FINGERS)
+                        if self._finger_echo[f] != counter or self._finger_burst[f] != burst
+                    ]
+                    if not missing:
+                        break
+                    # a finger frame in this burst that echoes an old counter: command lost
+                    lost = [
+                        f
+                        for f in missing
+                        if self._finger_burst[f] == burst and self._finger_echo[f] != counter
+                    ]
+                    for f in missing:
+                        gap = burst - max(self._finger_burst[f], first_burst)
+                        if f not in lost and gap > cfg.retransmit:
+                            raise HardwareError(
+                                f"no FingerFeedback{f + 1} frame in the last {gap} bursts: "
+                                f"feedback frames of finger {f + 1} are lost"
+                            )
+                    if lost and burst != retried_burst:  # command frame lost: re-send
+                        retried_burst = burst
+                        for f in lost:
+                            retries[f] += 1
+                            if retries[f] > cfg.retransmit:
+                                raise HardwareError(
+                                    f"finger {f + 1} does not echo command counter {counter} "
+                                    f"after {cfg.retransmit} re-sends (echoes "
+                                    f"{self._finger_echo[f]}): FingerCommand{f + 1} frames "
+                                    "are lost"
+                                )
+                            self.stats["retransmits"] += 1
+                            self._send_finger(f, Mode.POSITION, False)
+                if self._clock() - self._status_time > cfg.feedback_timeout:
+                    raise HardwareError(
+                        f"feedback stale: no ControllerStatus frame for "
+                        f"{self._clock() - self._status_time:.3f} s (limit "
+                        f"{cfg.feedback_timeout} s); is the controller running?"
+                    )
+                if not echoed and now - start > cfg.echo_timeout:
+                    echo = None if st is None else int(st["CounterEcho"])
+                    raise HardwareError(
+                        f"controller stopped echoing the command counter: sent {counter}, "
+                        f"it echoes {echo} after {now - start:.3f} s "
+                        f"(limit {cfg.echo_timeout} s)"
+                    )
+                if now > deadline:
+                    raise HardwareError(
+                        f"cycle timeout: command {counter} not in force for "
+                        f"{cfg.control_period} s of controller time within "
+                        f"{cfg.resolved_cycle_timeout()} s ({self._describe_status()})"
+                    )
+                self._cond.wait(timeout=min(0.05, max(1e-4, deadline - now)))
+            self._reading_time = self._status_time
+        self._step += 1
+        return self.read()
 
     def read(self) -> GripperState:
-        """The latest reading (no waiting). Raises HardwareError for a stale IMU."""
+        """The latest reading (no waiting): with the controller's fault bits and per-finger
+        status; ``ball_height`` is NaN while the IR sensor is faulty. Raises HardwareError for
+        a stale IMU."""
         self._check_open()
         sample = self._fresh_imu()
         with self._cond:
             st = self._status
-            height = math.nan if st is None else float(st["IrHeight"])
+            faults = 0 if st is None else int(st["Faults"])
+            height = math.nan if st is None or faults & Fault.IR_SENSOR else float(st["IrHeight"])
             positions = self._positions.copy()
+            finger_status = tuple(self._finger_status)
             t = self._reading_time
         if sample is None:
             quat = np.full(4, np.nan)
@@ -530,62 +685,140 @@ class CanBackend(Backend):
             time=float(t),
             imu_time=float(imu_time),
             step=self._step,
+            faults=faults,
+            finger_status=finger_status,
         )
 
     # --- emergency stop -------------------------------------------------------------------
     @property
     def emergency_stopped(self) -> str | None:
         """Why the emergency stop is latched, or None."""
-        return self._estop
+        return self.safety.reason if self.safety.state is Safety.ESTOP else None
 
     def emergency_stop(self, reason: EStopReason = EStopReason.USER) -> None:
-        """Send an emergency stop (highest-priority frame) and latch it here."""
-        self._estop = self._estop or f"emergency stop by the PC ({reason.name})"
-        self._active = False
-        msg = self.codec.emergency_stop(
-            EStopAction.STOP, EStopSource.PC, reason, self._estop_counter
-        )
-        self._estop_counter = counter_next(self._estop_counter)
-        self._send(msg)
+        """Stop now, confirmed: latch ESTOP here (the heartbeat reports it at once), send the
+        stop frame and re-send it every ``estop_retry`` until the controller reports ESTOP.
+
+        Raises :class:`HardwareError` when the controller has not confirmed within
+        ``estop_confirm_timeout``: then cut the power or press the stop button.
+        """
+        self._check_open()
+        with self._hb_lock:
+            self.safety.to(
+                Safety.ESTOP, f"emergency stop by the PC ({reason.name.lower()})", EStopSource.PC
+            )
+        cfg = self.config
+        start = time.monotonic()
+        self._safe_heartbeat()
+        frames = 0
+        while True:
+            sent_at = self._clock()
+            try:
+                self._send(
+                    self.codec.emergency_stop(
+                        EStopAction.STOP, EStopSource.PC, reason, self._estop_counter
+                    )
+                )
+                frames += 1
+            except HardwareError as exc:
+                log.warning("emergency stop frame not sent: %s", exc)
+            self._estop_counter = rolling_next(self._estop_counter)
+            with self._cond:
+                ok = self._cond.wait_for(
+                    lambda t=sent_at: (
+                        self._status_time > t
+                        and self._status is not None
+                        and int(self._status["State"]) == ControllerState.ESTOP
+                    ),
+                    timeout=cfg.estop_retry,
+                )
+            if ok:
+                self.stats["estop_frames"] += frames
+                return
+            if time.monotonic() - start >= cfg.estop_confirm_timeout:
+                self.stats["estop_unconfirmed"] += 1
+                raise HardwareError(
+                    f"emergency stop not confirmed by the controller: {frames} EmergencyStop "
+                    f"frames in {time.monotonic() - start:.2f} s, it reports "
+                    f"{self._describe_status()}; cut the power or press the stop button"
+                )
 
     def reset_emergency_stop(self, timeout: float = 2.0) -> None:
-        """Release a latched emergency stop (explicitly) and wait for the controller to be READY.
+        """Release a latched emergency stop (explicitly), per the rule of its source.
 
+        A stop from the PC is released here: the heartbeat stops reporting ESTOP, an
+        ``EmergencyStop`` RESET frame is sent (re-sent every 0.1 s) until the controller reports
+        READY without the EMERGENCY_STOP fault. A stop from the operator or the controller can
+        only be released at the gripper (a local reset): until then this raises
+        :class:`HardwareError`; once the controller has left ESTOP it clears the PC's latch.
         The backend is then configured but not active: call :meth:`reset` or :meth:`activate`.
         """
         self._check_open()
-        self._send(
-            self.codec.emergency_stop(
-                EStopAction.RESET, EStopSource.PC, EStopReason.NONE, self._estop_counter
+        called = self._clock()
+        with self._cond:  # decide on a status sent after this call, not an older one
+            self._cond.wait_for(
+                lambda: self._status_time > called, timeout=self.config.feedback_timeout
             )
-        )
-        self._estop_counter = counter_next(self._estop_counter)
-        with self._cond:
-            ok = self._cond.wait_for(
-                lambda: (
-                    self._status is not None
-                    and int(self._status["State"]) != ControllerState.ESTOP
-                    and self._status_time > self._estop_release_sent
-                ),
-                timeout=timeout,
+            st = self._status
+            ctrl_stopped = st is not None and (
+                int(st["State"]) == ControllerState.ESTOP
+                or bool(int(st["Faults"]) & Fault.EMERGENCY_STOP)
             )
-            if not ok:
-                raise HardwareError(
-                    f"emergency stop not released by the controller within {timeout} s "
-                    f"({self._describe_status()})"
+            ctrl_source = EStopSource.NONE if st is None else _enum(EStopSource, st["StopSource"])
+        if self.safety.state is not Safety.ESTOP and not ctrl_stopped:
+            return
+        source = ctrl_source if ctrl_stopped else self.safety.stop_source
+        if not ctrl_stopped:  # the controller already left ESTOP (a local reset)
+            with self._hb_lock:
+                self.safety.to(Safety.CONFIGURED)
+            return
+        if source is not EStopSource.PC:
+            raise HardwareError(
+                f"the emergency stop from the {source.name.lower()} can only be released at the "
+                "gripper: reset it locally at the controller, then call reset_emergency_stop() "
+                "again"
+            )
+        start = time.monotonic()
+        with self._hb_lock:
+            self._releasing = True
+        try:
+            self._safe_heartbeat()  # HOLD, not ESTOP: the controller must not re-latch
+            while True:
+                sent_at = self._clock()
+                self._send(
+                    self.codec.emergency_stop(
+                        EStopAction.RESET, EStopSource.PC, EStopReason.NONE, self._estop_counter
+                    )
                 )
-            self._estop = None
-        self._fault = None
-        self._active = False
-
-    _estop_release_sent = -math.inf
+                self._estop_counter = rolling_next(self._estop_counter)
+                with self._cond:
+                    ok = self._cond.wait_for(
+                        lambda t=sent_at: (
+                            self._status_time > t
+                            and self._status is not None
+                            and int(self._status["State"]) == ControllerState.READY
+                            and not int(self._status["Faults"]) & Fault.EMERGENCY_STOP
+                        ),
+                        timeout=0.1,
+                    )
+                if ok:
+                    break
+                if time.monotonic() - start >= timeout:
+                    raise HardwareError(
+                        f"emergency stop not released by the controller within {timeout} s "
+                        f"(needs READY without the EMERGENCY_STOP fault; "
+                        f"{self._describe_status()})"
+                    )
+            with self._hb_lock:
+                self.safety.to(Safety.CONFIGURED)
+        finally:
+            with self._hb_lock:
+                self._releasing = False
 
     # --- internals: sending ---------------------------------------------------------------
     def _send(self, msg: can.Message) -> None:
         if self.bus is None:
             raise HardwareError("the CAN backend is closed")
-        if msg.arbitration_id == FrameId.EMERGENCY_STOP and msg.data[0] == EStopAction.RESET:
-            self._estop_release_sent = self._clock()
         msg.timestamp = time.time()
         try:
             with self._send_lock:
@@ -604,34 +837,78 @@ class CanBackend(Backend):
         targets = self._targets[sl]
         self._send(self.codec.finger_command(f + 1, targets, self._counter, mode, fault_reset))
 
-    def _send_command(self, mode: Mode = Mode.POSITION, fault_reset: bool = False) -> None:
+    def _send_command(
+        self, mode: Mode = Mode.POSITION, fault_reset: bool = False, hold_on_error: bool = True
+    ) -> None:
+        """Send one command set (4 frames, the current counter). A send error part-way latches
+        a hold: the fingers before it have the new targets, the others the old."""
+        self._last_set_time = self._clock()
         for f in range(N_FINGERS):
-            self._send_finger(f, mode, fault_reset)
+            try:
+                self._send_finger(f, mode, fault_reset)
+            except HardwareError as exc:
+                if not hold_on_error:
+                    raise
+                if f == 0:
+                    why = f"command set {self._counter} not sent: {exc}"
+                else:
+                    why = (
+                        f"command set {self._counter} incomplete: fingers 1-{f} got it, "
+                        f"FingerCommand{f + 1}-{N_FINGERS} not sent: {exc}"
+                    )
+                self._enter_hold(why)
+                raise HardwareError(why) from exc
         self._sent = mode == Mode.POSITION
+
+    def _send_heartbeat(self) -> None:
+        state = self.safety.heartbeat_state
+        if self._releasing and state.name == "ESTOP":
+            state = type(state).HOLD
+        self._send(self.codec.pc_heartbeat(state, self._pc_hb_counter, self.control_period))
+        self._pc_hb_counter = rolling_next(self._pc_hb_counter)
+
+    def _safe_heartbeat(self) -> None:
+        with self._hb_lock:
+            try:
+                self._send_heartbeat()
+            except HardwareError as exc:
+                log.debug("PC heartbeat not sent: %s", exc)
 
     def _heartbeat_loop(self) -> None:
         period = self.config.heartbeat_period
-        while True:
-            try:
-                hb = self.codec.pc_heartbeat(
-                    self._pc_state, self._pc_hb_counter, self.control_period
-                )
-                self._send(hb)
-            except HardwareError as exc:
-                log.debug("PC heartbeat not sent: %s", exc)
-            self._pc_hb_counter = counter_next(self._pc_hb_counter)
+        while not self._hb_stop.is_set():
+            with self._hb_lock:
+                if self._closed:
+                    return
+                try:
+                    self._send_heartbeat()
+                except HardwareError as exc:
+                    log.debug("PC heartbeat not sent: %s", exc)
             if self._hb_stop.wait(period):
                 return
 
-    def _enter_fault(self, why: str) -> None:
-        """Safe hold after an error: ask the controller to hold, refuse commands until activate."""
-        self._fault = why
-        was_active, self._active = self._active, False
-        if was_active and self.bus is not None:
+    def _enter_hold(self, why: str) -> None:
+        """Safe hold after an error: ask the controller to hold, refuse commands until
+        activate() or reset(). A latched stop or a closed backend stays as it is."""
+        state = self.safety.state
+        if state in (Safety.ESTOP, Safety.CLOSED):
+            return
+        self.safety.to(Safety.HOLD, why)
+        self.stats["holds"] += 1
+        if state is Safety.ACTIVE and self.bus is not None:
             try:
-                self._send_command(mode=Mode.HOLD)
+                self._send_command(mode=Mode.HOLD, hold_on_error=False)
             except HardwareError:
                 pass
+
+    def _limit(
+        self, targets: NDArray[np.float64], base: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
+        step = self.config.max_step
+        if not math.isfinite(step):
+            return targets.copy()
+        ok = np.isfinite(base)
+        return np.where(ok, np.clip(targets, base - step, base + step), targets)
 
     # --- internals: receiving (receive thread) --------------------------------------------
     def _on_frame(self, msg: can.Message) -> None:
@@ -671,20 +948,43 @@ class CanBackend(Backend):
                 self._fingers_since_status = 0
                 self._status = s
                 self._status_time = now
+                if int(s["State"]) == ControllerState.ESTOP:
+                    src = _enum(EStopSource, s["StopSource"])
+                    self._latch_stop(f"emergency stop latched in the controller ({src.name})", src)
             elif fid == FrameId.CONTROLLER_HEARTBEAT:
+                self._on_controller_heartbeat(s)
                 self._ctrl_heartbeat = s
                 self._ctrl_heartbeat_time = now
             elif fid == FrameId.EMERGENCY_STOP:
                 if int(s["Action"]) == EStopAction.STOP:
-                    src = _name(EStopSource, s["Source"])
+                    src = _enum(EStopSource, s["Source"])
                     why = _name(EStopReason, s["Reason"])
-                    self._estop = f"emergency stop from the {src} ({why})"
-                    self._active = False
+                    self._latch_stop(f"emergency stop from the {src.name.lower()} ({why})", src)
             elif self._bus_imu is not None and fid in _IMU_HANDLERS:
                 _IMU_HANDLERS[fid](self._bus_imu, s, now)
             else:
                 self.stats["ignored"] += 1
             self._cond.notify_all()
+
+    def _latch_stop(self, why: str, source: EStopSource) -> None:
+        if self.safety.state in (Safety.ESTOP, Safety.CLOSED) or self._releasing:
+            return
+        self.safety.to(Safety.ESTOP, why, source)
+
+    def _on_controller_heartbeat(self, s: dict[str, float]) -> None:
+        if self._boot_id is None or self._controller_change is not None:
+            return
+        version = (int(s["VersionMajor"]), int(s["VersionMinor"]))
+        boot = int(s["BootId"])
+        if version != self.controller_version:
+            old = self.controller_version
+            assert old is not None
+            self._controller_change = (
+                f"controller restarted as CAN protocol {version[0]}.{version[1]} "
+                f"(was {old[0]}.{old[1]})"
+            )
+        elif boot != self._boot_id:
+            self._controller_change = f"controller rebooted (boot id {self._boot_id} -> {boot})"
 
     def _on_rx_error(self, exc: BaseException) -> None:
         with self._cond:
@@ -708,7 +1008,10 @@ class CanBackend(Backend):
                     "controller powered, on this bus and at the same bitrate?"
                 )
             hb = self._ctrl_heartbeat
-        assert hb is not None
+            assert hb is not None
+            self._adopt_heartbeat(hb)
+
+    def _adopt_heartbeat(self, hb: dict[str, float]) -> None:
         version = (int(hb["VersionMajor"]), int(hb["VersionMinor"]))
         if version[0] != PROTOCOL_VERSION[0]:
             raise HardwareError(
@@ -716,6 +1019,70 @@ class CanBackend(Backend):
                 f"{PROTOCOL_VERSION[0]}.{PROTOCOL_VERSION[1]}: update the PLC program or dexgrip"
             )
         self.controller_version = version
+        self._boot_id = int(hb["BootId"])
+        self._controller_change = None
+
+    def _accept_controller_change(self) -> None:
+        """activate()/reset() after a reboot: adopt the new boot id (refuse another version)."""
+        with self._cond:
+            if self._controller_change is None or self._ctrl_heartbeat is None:
+                return
+            log.warning("%s: re-activating", self._controller_change)
+            self.stats["controller_changes"] += 1
+            self._adopt_heartbeat(self._ctrl_heartbeat)
+            # feedback from before the reboot must not count
+            self._finger_echo = [-1] * N_FINGERS
+            self._just_reset = False
+
+    def _wait_out_boot(self, what: str) -> None:
+        timeout = self.config.boot_timeout
+
+        def booting() -> bool:
+            hb, st = self._ctrl_heartbeat, self._status
+            return (hb is not None and int(hb["State"]) == ControllerState.BOOT) or (
+                st is not None and int(st["State"]) == ControllerState.BOOT
+            )
+
+        with self._cond:
+            if not booting():
+                return
+            self.stats["boot_waits"] += 1
+            ok = self._cond.wait_for(
+                lambda: self._rx_error is not None or not booting(), timeout=timeout
+            )
+            self._raise_if_rx_error()
+            if not ok:
+                raise HardwareError(
+                    f"cannot {what}: the controller is still in BOOT after {timeout} s "
+                    "(boot_timeout); is its program starting?"
+                )
+
+    def _check_posture_reached(self, posture: str, deadline: float) -> None:
+        """Called under ``_cond`` after the reset's echo: wait for a burst with every actor
+        within ``reset_tolerance`` of the posture's targets."""
+        targets = self._postures.get(posture)
+        if targets is None:
+            return
+        tol = self.config.reset_tolerance
+        seen = self._bursts
+        while True:
+            err = np.abs(self._positions - targets)
+            if np.all(err <= tol):
+                return
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                i = int(np.nanargmax(err))
+                raise HardwareError(
+                    f"reset to {posture!r} echoed by the controller, but {ACTOR_NAMES[i]} is "
+                    f"{err[i]:.3f} rad from the posture ({self._positions[i]:.4f} rad, target "
+                    f"{targets[i]:.4f}; limit reset_tolerance = {tol} rad) after "
+                    f"{self.config.reset_timeout} s: the ball or an obstacle is in the way, or "
+                    "the controller echoed the reset before finishing it"
+                )
+            self._cond.wait(timeout=min(remaining, 0.02))
+            if self._bursts != seen:
+                seen = self._bursts
+                self.stats["reset_settle_bursts"] += 1
 
     def _have_feedback(self) -> bool:
         return self._status is not None and all(e >= 0 for e in self._finger_echo)
@@ -729,31 +1096,89 @@ class CanBackend(Backend):
         self._raise_if_estop()
         with self._cond:
             self._raise_if_rx_error()
-        if self._fault is not None:
+        state = self.safety.state
+        if state is Safety.HOLD:
             raise HardwareError(
-                f"backend holds after an earlier error ({self._fault}); call activate() or reset()"
+                f"backend holds after an earlier error ({self.safety.reason}); "
+                "call activate() or reset()"
             )
-        if not self._active:
+        if state is not Safety.ACTIVE:
             raise HardwareError("backend is not active; call reset() or activate() first")
+        try:
+            self._raise_if_controller_changed()
+        except HardwareError as exc:
+            self._enter_hold(str(exc))
+            raise
 
     def _raise_if_estop(self) -> None:
-        if self._estop is not None:
-            self._active = False
+        if self.safety.state is Safety.ESTOP:
             raise HardwareError(
-                f"{self._estop} is latched; call reset_emergency_stop() explicitly, then reset()"
+                f"{self.safety.reason} is latched; call reset_emergency_stop() explicitly, "
+                "then reset()"
             )
 
     def _raise_if_rx_error(self) -> None:
         if self._rx_error is not None:
             raise HardwareError(f"bus error in the receive thread: {self._rx_error!r}")
 
+    def _raise_if_controller_changed(self) -> None:
+        change = self._controller_change
+        if change is not None:
+            raise HardwareError(
+                f"{change}: it lost the activation and may hold other targets; "
+                "call reset() (or activate()) to re-activate"
+            )
+
+    def _raise_if_hardware_fault(self) -> None:
+        st = self._status
+        if st is not None:
+            faults = Fault(int(st["Faults"]) & HARDWARE_FAULTS)
+            if faults:
+                raise HardwareError(
+                    f"controller fault: {_fault_names(int(faults))} "
+                    f"({ControllerState(int(st['State'])).name}); the gripper holds; "
+                    f"{_fault_fix(faults)}"
+                )
+        bad = [
+            f + 1 for f in range(N_FINGERS) if self._finger_status[f] & FingerStatus.ENCODER_FAULT
+        ]
+        if bad:
+            raise HardwareError(
+                f"encoder fault on finger {', '.join(map(str, bad))} (FingerFeedback Status "
+                "ENCODER_FAULT); the gripper holds; check the encoder cable"
+            )
+
+    def _activation_refused(self, counter: int, bursts: int) -> str | None:
+        """Why the controller refused the activation, once it has seen it; None otherwise."""
+        st = self._status
+        if st is None or self._bursts <= bursts or int(st["CounterEcho"]) != counter:
+            return None
+        state = int(st["State"])
+        faults = int(st["Faults"])
+        if state == ControllerState.FAULT or faults & HARDWARE_FAULTS:
+            return (
+                f"activation refused: controller fault: {_fault_names(faults)}; "
+                f"{_fault_fix(Fault(faults & HARDWARE_FAULTS))}"
+            )
+        bad = [
+            f + 1 for f in range(N_FINGERS) if self._finger_status[f] & FingerStatus.ENCODER_FAULT
+        ]
+        if bad:
+            return f"activation refused: encoder fault on finger {', '.join(map(str, bad))}"
+        return None
+
     def _raise_if_controller_holds(self, st: dict[str, float]) -> None:
         state = int(st["State"])
-        if state in (ControllerState.HOLD, ControllerState.FAULT, ControllerState.ESTOP):
-            faults = Fault(int(st["Faults"]))
+        if state in _HOLDING_STATES:
             raise HardwareError(
                 f"controller is in {ControllerState(state).name} (faults: "
-                f"{faults.name or int(faults)}); it holds the last targets"
+                f"{_fault_names(int(st['Faults']))}); it holds the last targets"
+            )
+        if state in _NOT_ACTIVE_STATES:
+            raise HardwareError(
+                f"controller left ACTIVE without being told (it reports "
+                f"{ControllerState(state).name}): rebooted or deactivated elsewhere; it ignores "
+                "the commands; call reset() to re-activate"
             )
 
     def _fresh_imu(self) -> ImuSample | None:
@@ -781,8 +1206,39 @@ class CanBackend(Backend):
         name = ControllerState(state).name if state in ControllerState._value2member_map_ else state
         return (
             f"state {name}, echo {int(st['CounterEcho'])}, age {float(st['CommandAge']):.3f} s, "
-            f"faults {int(st['Faults'])}"
+            f"faults {_fault_names(int(st['Faults']))}"
         )
+
+
+_FIXES = {
+    Fault.PRESSURE_LOW: "restore the supply pressure (>= 2.5 bar)",
+    Fault.IR_SENSOR: "check the IR height sensor in the socket",
+    Fault.INTERNAL: "restart the controller program",
+    Fault.ENCODER: "check the encoder cables",
+}
+
+
+def _fault_names(bits: int) -> str:
+    names = [f.name for f in Fault if f.name and bits & f]
+    return "+".join(names) if names else "none"
+
+
+def _fault_fix(faults: Fault) -> str:
+    fixes = [fix for f, fix in _FIXES.items() if faults & f]
+    return "; ".join(fixes) + ", then activate() or reset()"
+
+
+def _why(exc: BaseException) -> str:
+    if isinstance(exc, KeyboardInterrupt):
+        return "interrupted (KeyboardInterrupt)"
+    return str(exc) or type(exc).__name__
+
+
+def _enum(kind: type[Any], value: float) -> Any:
+    try:
+        return kind(int(value))
+    except ValueError:
+        return kind(0) if 0 in kind._value2member_map_ else next(iter(kind))
 
 
 def _imu_quat(imu: CanBusImu, s: dict[str, float], now: float) -> None:

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from dexgrip.backends.base import HardwareError
 from dexgrip.rotations import euler_to_quat, quat_to_euler
 
 SERIAL_HINT = 'SerialImu needs pyserial: pip install "dexgrip[serial]"'
@@ -169,6 +170,13 @@ class FakeImu(ImuSource):
         )
 
 
+class NoImu(ImuSource):
+    """No IMU: never yields a sample (``hw check --no-imu``; the contract's CAN bus carries none).
+
+    Use with ``CanBackend(imu=NoImu(), require_imu=False)``: the orientation then reads NaN.
+    """
+
+
 class CanBusImu(ImuSource):
     """The simulated ball's IMU, assembled from ImuQuat/Euler/Gyro/Accel frames on the CAN bus.
 
@@ -302,9 +310,15 @@ class SerialImu(ImuSource):
                 import serial  # type: ignore[import-untyped]
             except ImportError as exc:
                 raise ImportError(SERIAL_HINT) from exc
-            self._stream = serial.serial_for_url(
-                self.port, baudrate=self.baudrate, timeout=self.read_timeout
-            )
+            try:
+                self._stream = serial.serial_for_url(
+                    self.port, baudrate=self.baudrate, timeout=self.read_timeout
+                )
+            except (serial.SerialException, OSError, ValueError) as exc:
+                raise HardwareError(
+                    f"cannot open the IMU serial port {self.port!r} ({exc}); check the path and "
+                    "the Bluetooth pairing (rfcomm bind), or run without an IMU (--no-imu)"
+                ) from None
             self._owns_stream = True
         else:
             self._stream = self.port

@@ -26,7 +26,7 @@ from dexgrip.constants import ACTORS_PER_FINGER, N_FINGERS, POSTURES
 
 #: The protocol this code speaks; the DBC's ``VERSION`` string must be ``"dexgrip-can M.m"``.
 PROTOCOL_NAME = "dexgrip-can"
-PROTOCOL_VERSION: tuple[int, int] = (1, 0)
+PROTOCOL_VERSION: tuple[int, int] = (2, 0)
 #: The DBC shipped inside the package.
 DBC_PATH = Path(__file__).resolve().with_name("gripper.dbc")
 
@@ -46,12 +46,17 @@ ACCEL_SCALE = 2e-3
 #: Rolling counters are 8 bit; IMU sample counters 16 bit.
 COUNTER_MODULO = 256
 SAMPLE_MODULO = 65536
+#: Counter value reserved for "nothing received since boot": the controller boots its echoes at
+#: 0, the PC never sends 0 (its counters run 1, 2, .., 255, 1, ..).
+COUNTER_NONE = 0
 
 
 class FrameId(enum.IntEnum):
-    """11-bit identifiers (CANopen-style: 0x080 EMCY, 0x180+n TPDO, 0x200+n RPDO, 0x700+n NMT)."""
+    """11-bit identifiers. Not CANopen: they avoid CANopen's fixed-function IDs (NMT 0x000, SYNC
+    0x080, EMCY 0x081-0x0FF, TIME 0x100, SDO 0x581-0x67F, NMT heartbeat 0x701-0x77F, LSS
+    0x7E4/0x7E5); the feedback and command frames lie in the default PDO ranges of nodes 1-9."""
 
-    EMERGENCY_STOP = 0x080
+    EMERGENCY_STOP = 0x010
     FINGER_FEEDBACK_1 = 0x181
     FINGER_FEEDBACK_2 = 0x182
     FINGER_FEEDBACK_3 = 0x183
@@ -67,8 +72,8 @@ class FrameId(enum.IntEnum):
     FINGER_COMMAND_4 = 0x204
     RESET_REQUEST = 0x301
     RESET_QUAT = 0x302
-    PC_HEARTBEAT = 0x701
-    CONTROLLER_HEARTBEAT = 0x702
+    PC_HEARTBEAT = 0x6F1
+    CONTROLLER_HEARTBEAT = 0x6F2
 
 
 #: DBC message name of every frame.
@@ -112,8 +117,9 @@ class ControllerState(enum.IntEnum):
     READY = 1  # feedback flowing, holding measured positions, waiting for POSITION commands
     ACTIVE = 2  # following the PC's targets
     HOLD = 3  # watchdog tripped: holding the positions measured at the trip, fault bit set
-    FAULT = 4  # internal fault (pressure, sensor): valves closed
-    ESTOP = 5  # emergency stop latched; only EmergencyStop Action=RESET leaves it
+    FAULT = 4  # pressure, sensor, encoder or program fault: valves closed, holding
+    ESTOP = 5  # emergency stop latched; released per source (see docs/can_protocol.md)
+    RESETTING = 6  # moving to a posture after a ResetRequest
 
 
 class PcState(enum.IntEnum):
@@ -121,15 +127,17 @@ class PcState(enum.IntEnum):
 
     CONFIGURED = 1  # bus open, reading feedback, not commanding
     ACTIVE = 2  # sending commands
-    STOPPING = 3  # shutting down
+    STOPPING = 3  # shutting down (sent by close())
+    ESTOP = 4  # the PC's own emergency stop is latched: the controller must be in ESTOP
+    HOLD = 5  # the PC holds after an error or a stop from another source, not commanding
 
 
 class Mode(enum.IntEnum):
     """``FingerCommand.Mode``: what the controller does with the targets."""
 
-    IDLE = 0  # not commanding: the controller holds (READY) and ignores the targets
-    POSITION = 1  # follow the targets
-    HOLD = 2  # hold the currently measured positions (PC-requested safe hold)
+    IDLE = 0  # not commanding: ACTIVE -> READY, the targets in force stay, targets ignored
+    POSITION = 1  # follow the targets (in ACTIVE; READY -> ACTIVE needs FaultReset=1)
+    HOLD = 2  # PC-requested safe hold after an error: like IDLE, logged as a hold
 
 
 class EStopAction(enum.IntEnum):
@@ -140,8 +148,9 @@ class EStopAction(enum.IntEnum):
 
 
 class EStopSource(enum.IntEnum):
-    """``EmergencyStop.Source``."""
+    """``EmergencyStop.Source`` and ``ControllerStatus.StopSource`` (NONE: no stop latched)."""
 
+    NONE = 0
     PC = 1
     CONTROLLER = 2
     OPERATOR = 3
@@ -175,7 +184,12 @@ class Fault(enum.IntFlag):
     EMERGENCY_STOP = 4  # an emergency stop is latched
     PRESSURE_LOW = 8  # supply pressure below 2.5 bar
     IR_SENSOR = 16  # the infrared height sensor failed
-    INTERNAL = 32  # controller program fault
+    INTERNAL = 32  # controller program fault (cleared only by a restart)
+    ENCODER = 64  # a finger reports ENCODER_FAULT
+
+
+#: Faults that put the controller into FAULT (valves closed, holding) while active.
+HARDWARE_FAULTS = Fault.PRESSURE_LOW | Fault.IR_SENSOR | Fault.INTERNAL | Fault.ENCODER
 
 
 class ResetFlag(enum.IntFlag):
@@ -350,6 +364,7 @@ class Codec:
         echo: int,
         command_age: float,
         tick: int,
+        stop_source: int = 0,
     ) -> can.Message:
         """Status frame; height (m) and age (s) saturate at their encodable ranges."""
         return self.encode(
@@ -361,6 +376,7 @@ class Codec:
                 "CounterEcho": echo % COUNTER_MODULO,
                 "CommandAge": quantize(command_age, AGE_SCALE, 0.0, AGE_MAX),
                 "Tick": tick % COUNTER_MODULO,
+                "StopSource": int(stop_source),
             },
         )
 
@@ -419,9 +435,14 @@ class Codec:
         )
 
     def controller_heartbeat(
-        self, state: ControllerState, counter: int, version: tuple[int, int] | None = None
+        self,
+        state: ControllerState,
+        counter: int,
+        version: tuple[int, int] | None = None,
+        boot_id: int = 1,
     ) -> can.Message:
-        """Controller heartbeat (``version`` overrides the DBC's, to test mismatches)."""
+        """Controller heartbeat (``version`` overrides the DBC's, to test mismatches);
+        ``boot_id`` (1..65535) is new at every boot of the controller."""
         major, minor = version if version is not None else self.version
         return self.encode(
             FrameId.CONTROLLER_HEARTBEAT,
@@ -430,6 +451,7 @@ class Codec:
                 "VersionMajor": major,
                 "VersionMinor": minor,
                 "Counter": counter % COUNTER_MODULO,
+                "BootId": int(boot_id),
             },
         )
 
@@ -517,5 +539,11 @@ def bits_per_cycle(
 
 
 def counter_next(counter: int) -> int:
-    """The next value of an 8-bit rolling counter."""
+    """The next value of the PC's 8-bit rolling counter: 1..255, then 1 again (0 is reserved
+    for :data:`COUNTER_NONE`)."""
+    return counter % (COUNTER_MODULO - 1) + 1
+
+
+def rolling_next(counter: int) -> int:
+    """The next value of a plain 8-bit rolling counter (heartbeats, stop frames): 0..255."""
     return (counter + 1) % COUNTER_MODULO

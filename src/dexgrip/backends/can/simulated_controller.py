@@ -22,12 +22,19 @@ happened, so feedback stays readable (and lost frames are replaced) while the PC
 not while a lock-step command set is being assembled (at most ``assembly_timeout``), whose
 fingers already echo the new counter before its tick has moved them.
 
-Controller-side watchdog: in ``ACTIVE``, no command frame for ``command_timeout`` wall seconds,
-or (once one was seen) no PC heartbeat for ``heartbeat_timeout``, trips it: state ``HOLD`` (the
-targets in force are frozen, so a grasped ball stays grasped) and a fault bit; a command with
-``FaultReset=1`` and ``Mode=POSITION`` clears it. An emergency stop (from the PC, or
-:meth:`SimulatedController.trigger_emergency_stop` = the operator's button) latches ``ESTOP`` with
-the same frozen targets until an ``EmergencyStop`` frame with ``Action=RESET``.
+It follows the state table of ``docs/can_protocol.md``: BOOT (``boot_time`` wall seconds,
+frames ignored, heartbeats only, a new ``BootId``) -> READY; READY -> ACTIVE only on a POSITION
+command with ``FaultReset=1`` (the PC's activation); Mode IDLE/HOLD -> READY with the targets in
+force frozen. Controller-side watchdog: in ``ACTIVE``, no command frame for ``command_timeout``
+wall seconds, or (once one was seen) no PC heartbeat for ``heartbeat_timeout``, trips it: state
+``HOLD`` (the targets in force are frozen, so a grasped ball stays grasped) and a fault bit.
+Hardware faults (:meth:`SimulatedController.inject_fault`, :meth:`set_encoder_fault`) enter
+``FAULT``, holding. ``FaultReset=1`` with ``Mode=POSITION`` clears latched faults whose cause is
+gone and enters ACTIVE when none is left. An emergency stop (from the PC, a PcHeartbeat with
+State=ESTOP, or :meth:`SimulatedController.trigger_emergency_stop` = the operator's button)
+latches ``ESTOP`` with the same frozen targets; an ``EmergencyStop`` RESET from the PC releases
+only a PC stop, :meth:`SimulatedController.reset_local_stop` (the local reset at the gripper)
+releases any stop the PC's heartbeat does not hold.
 
 Command line::
 
@@ -42,6 +49,7 @@ from __future__ import annotations
 import argparse
 import logging
 import math
+import os
 import threading
 import time
 from collections import Counter
@@ -56,6 +64,7 @@ from numpy.typing import NDArray
 
 from dexgrip.backends.base import Backend, GripperState
 from dexgrip.backends.can.protocol import (
+    COUNTER_NONE,
     FINGER_COMMAND_IDS,
     POSTURE_CODES,
     Codec,
@@ -68,9 +77,10 @@ from dexgrip.backends.can.protocol import (
     FingerStatus,
     FrameId,
     Mode,
+    PcState,
     ProtocolError,
     ResetFlag,
-    counter_next,
+    rolling_next,
 )
 from dexgrip.constants import ACTORS_PER_FINGER, N_ACTORS, N_FINGERS, POSTURES
 
@@ -80,7 +90,15 @@ log = logging.getLogger(__name__)
 #: to pass on (none = drop, two = duplicate, held ones later = delay / reorder, edited = corrupt).
 FrameFilter = Callable[[can.Message], Iterable[can.Message]]
 
-_HOLD_STATES = (ControllerState.READY, ControllerState.HOLD, ControllerState.ESTOP)
+_HOLD_STATES = (
+    ControllerState.BOOT,
+    ControllerState.READY,
+    ControllerState.HOLD,
+    ControllerState.FAULT,
+    ControllerState.ESTOP,
+)
+#: Faults a FaultReset clears at once (their cause is the PC's silence, now over).
+_WATCHDOGS = Fault.COMMAND_WATCHDOG | Fault.HEARTBEAT_WATCHDOG
 
 
 @dataclass(frozen=True)
@@ -96,6 +114,8 @@ class ControllerConfig:
     position_tolerance: float = 0.02  # rad, FingerStatus.IN_POSITION
     poll: float = 0.01  # longest recv() wait, bounds the reaction time of the loop
     version: tuple[int, int] | None = None  # protocol version to announce (None = the DBC's)
+    boot_time: float = 0.0  # wall s in BOOT at start (frames ignored, heartbeats only)
+    boot_id: int | None = None  # 1..65535 announced after boot; None = a new random one
 
 
 class SimulatedController:
@@ -171,8 +191,8 @@ class SimulatedController:
         self._targets = np.zeros(N_ACTORS)
         self._clipped = np.zeros(N_FINGERS, dtype=bool)
         self._reading: GripperState | None = None
-        self._finger_echo = [0] * N_FINGERS
-        self._echo = 0
+        self._finger_echo = [COUNTER_NONE] * N_FINGERS
+        self._echo = COUNTER_NONE
         self._echo_time = 0.0
         self._pending: int | None = None  # lock-step: new counter waiting for its frames
         self._pending_since = 0.0
@@ -186,6 +206,14 @@ class SimulatedController:
         self._imu_seq = 0
         self.estop_source: EStopSource | None = None
         self.estop_reason: EStopReason | None = None
+        self.boot_id = cfg.boot_id or _new_boot_id()
+        self.version = cfg.version
+        self._boot_until = 0.0
+        self._conditions = Fault(0)  # hardware faults whose cause is present now
+        self._encoder_faults: set[int] = set()  # fingers 0..3 with an encoder fault
+        self._pc_heartbeat_state: int | None = None
+        self._local_reset = False
+        self._reboot_request: tuple[int, int] | bool | None = False
 
     # --- lifecycle ------------------------------------------------------------------------
     def start(self) -> SimulatedController:
@@ -243,6 +271,47 @@ class SimulatedController:
             self._estop_request = reason
             self._cond.notify_all()
 
+    def reset_local_stop(self) -> None:
+        """The operator's local reset at the gripper: releases a latched stop of any source,
+        unless the PC's heartbeat holds its own (State=ESTOP)."""
+        with self._cond:
+            self._local_reset = True
+            self._cond.notify_all()
+
+    def inject_fault(self, fault: Fault, present: bool = True) -> None:
+        """A hardware fault's cause appears (``present``) or goes away: PRESSURE_LOW,
+        IR_SENSOR or INTERNAL. The latched bit stays until a FaultReset (INTERNAL: until a
+        reboot)."""
+        if fault & ~(Fault.PRESSURE_LOW | Fault.IR_SENSOR | Fault.INTERNAL):
+            raise ValueError(
+                f"inject_fault takes PRESSURE_LOW, IR_SENSOR or INTERNAL, got {fault!r}"
+            )
+        with self._cond:
+            if present:
+                self._conditions |= fault
+            elif fault != Fault.INTERNAL:
+                self._conditions &= ~fault
+            self._cond.notify_all()
+
+    def set_encoder_fault(self, finger: int, present: bool = True) -> None:
+        """Finger 1..4 reports ENCODER_FAULT (``present``) or a plausible reading again."""
+        if finger not in range(1, N_FINGERS + 1):
+            raise ValueError(f"finger must be 1..{N_FINGERS}, got {finger!r}")
+        with self._cond:
+            if present:
+                self._encoder_faults.add(finger - 1)
+            else:
+                self._encoder_faults.discard(finger - 1)
+            self._cond.notify_all()
+
+    def reboot(self, version: tuple[int, int] | None = None) -> None:
+        """Restart the controller program: BOOT for ``boot_time``, a new boot id, echoes 0,
+        faults and stops cleared (INTERNAL too); announce ``version`` afterwards if given."""
+        with self._cond:
+            self._reboot_request = version
+            self._conditions &= ~Fault.INTERNAL
+            self._cond.notify_all()
+
     def wait_until(
         self, predicate: Callable[[SimulatedController], bool], timeout: float = 2.0
     ) -> bool:
@@ -260,7 +329,7 @@ class SimulatedController:
         cfg = self.config
         try:
             now = time.monotonic()
-            self._set_state(ControllerState.READY)
+            self._boot(now)
             self._next_heartbeat = now
             self._next_tick = now + self._tick_wall()
             self._send_heartbeat()
@@ -272,7 +341,10 @@ class SimulatedController:
                 if msg is not None:
                     frames = self.rx_filter(msg) if self.rx_filter is not None else (msg,)
                     for frame in frames:
-                        self._handle(frame)
+                        if self.state == ControllerState.BOOT:
+                            self.stats["ignored_in_boot"] += 1
+                        else:
+                            self._handle(frame)
                 self._service(time.monotonic())
                 with self._cond:
                     self._cond.notify_all()
@@ -296,10 +368,49 @@ class SimulatedController:
             due = min(due, self._last_burst_wall + self.config.refresh_period)
         return due
 
+    def _boot(self, now: float) -> None:
+        """Enter BOOT (echoes 0, targets = the measured positions); READY after boot_time."""
+        self._finger_echo = [COUNTER_NONE] * N_FINGERS
+        self._echo = COUNTER_NONE
+        self._echo_time = self.time
+        self._pending = None
+        self.faults = Fault(0)
+        self.estop_source = self.estop_reason = None
+        self._last_command_wall = self._last_pc_heartbeat_wall = None
+        if self._reading is not None:
+            self._targets = np.array(self._reading.actor_positions, dtype=np.float64)
+        self._clipped[:] = False
+        self._set_state(ControllerState.BOOT)
+        self._boot_until = now + self.config.boot_time
+        if self.config.boot_time <= 0:
+            self._set_state(ControllerState.READY)
+
     def _service(self, now: float) -> None:
         cfg = self.config
         with self._cond:
             request, self._estop_request = self._estop_request, None
+            local_reset, self._local_reset = self._local_reset, False
+            reboot, self._reboot_request = self._reboot_request, False
+        if reboot is not False:
+            self.boot_id = self.boot_id % 65535 + 1
+            if reboot is not None:
+                self.version = reboot  # type: ignore[assignment]
+            self.stats["reboots"] += 1
+            self._boot(now)
+        if self.state == ControllerState.BOOT:
+            if now >= self._boot_until:
+                self._set_state(ControllerState.READY)
+            else:
+                if now >= self._next_heartbeat:
+                    self._send_heartbeat()
+                    self._next_heartbeat = now + cfg.heartbeat_period
+                return
+        if local_reset and self.state == ControllerState.ESTOP:
+            if self._pc_heartbeat_state == PcState.ESTOP:
+                self.stats["local_reset_refused"] += 1  # the PC holds its own stop
+            else:
+                self._release_estop()
+        self._update_faults()
         if request is not None:
             self._latch_estop(EStopSource.OPERATOR, request)
             self._send(
@@ -307,7 +418,7 @@ class SimulatedController:
                     EStopAction.STOP, EStopSource.OPERATOR, request, self._estop_counter
                 )
             )
-            self._estop_counter = counter_next(self._estop_counter)
+            self._estop_counter = rolling_next(self._estop_counter)
         if self.state == ControllerState.ACTIVE:
             if (
                 self._last_command_wall is not None
@@ -363,10 +474,35 @@ class SimulatedController:
         log.warning("controller watchdog: %s, holding", fault.name)
 
     def _latch_estop(self, source: EStopSource, reason: EStopReason) -> None:
+        if self.state == ControllerState.ESTOP:
+            return  # the first stop's source stays
         self.faults |= Fault.EMERGENCY_STOP
         self.estop_source, self.estop_reason = source, reason
         self._set_state(ControllerState.ESTOP)
         self._pending = None
+        self.stats["estops"] += 1
+
+    def _release_estop(self) -> None:
+        self.faults &= ~(Fault.EMERGENCY_STOP | _WATCHDOGS)
+        self.estop_source = self.estop_reason = None
+        self._set_state(ControllerState.FAULT if self.faults else ControllerState.READY)
+        self.stats["estop_releases"] += 1
+        self._send_burst()
+
+    def _update_faults(self) -> None:
+        """Latch hardware faults whose cause is present; enter FAULT from any moving state."""
+        present = self._conditions | (Fault.ENCODER if self._encoder_faults else Fault(0))
+        if present & ~self.faults:
+            self.faults |= present
+            if self.state in (
+                ControllerState.READY,
+                ControllerState.ACTIVE,
+                ControllerState.HOLD,
+                ControllerState.RESETTING,
+            ):
+                self._set_state(ControllerState.FAULT)
+                self._pending = None
+                self.stats["faults"] += 1
 
     def _set_state(self, state: ControllerState) -> None:
         with self._cond:
@@ -388,6 +524,11 @@ class SimulatedController:
             self._last_pc_heartbeat_wall = time.monotonic()
             period = float(frame.signals["ControlPeriod"])
             self._pc_period = period if period > 0 else None
+            self._pc_heartbeat_state = int(frame.signals["State"])
+            if self._pc_heartbeat_state == PcState.ESTOP and self.state != ControllerState.ESTOP:
+                self._latch_estop(EStopSource.PC, EStopReason.USER)
+                self.stats["estop_by_heartbeat"] += 1
+                self._send_burst()
         elif fid == FrameId.EMERGENCY_STOP:
             self._on_estop(frame)
         elif fid == FrameId.RESET_QUAT:
@@ -407,7 +548,9 @@ class SimulatedController:
         if counter != self._echo:
             self._echo = counter
             self._echo_time = self.time
-            if self.config.time_scale is None:
+            # lock-step: a new counter runs the physics, except the activation (FaultReset=1):
+            # it holds where the gripper is, so no controller time needs to pass for it
+            if self.config.time_scale is None and not s["FaultReset"]:
                 self._pending = counter
                 self._pending_since = time.monotonic()
                 self._pending_fingers = set()
@@ -416,14 +559,18 @@ class SimulatedController:
         state = self.state
         if state == ControllerState.ESTOP:
             return
-        if state == ControllerState.HOLD:
+        if state in (ControllerState.READY, ControllerState.HOLD, ControllerState.FAULT):
             if not (s["FaultReset"] and mode == Mode.POSITION):
+                if mode == Mode.POSITION:
+                    self.stats["position_ignored_not_active"] += 1
                 return
-            self.faults &= ~(Fault.COMMAND_WATCHDOG | Fault.HEARTBEAT_WATCHDOG)
+            present = self._conditions | (Fault.ENCODER if self._encoder_faults else Fault(0))
+            self.faults = present  # watchdogs and faults whose cause is gone are cleared
+            if self.faults:
+                self._set_state(ControllerState.FAULT)
+                return
             self._set_state(ControllerState.ACTIVE)
         if mode == Mode.POSITION:
-            if state != ControllerState.ACTIVE:
-                self._set_state(ControllerState.ACTIVE)
             lo = self.backend.actor_low[finger * 3 : finger * 3 + 3]
             hi = self.backend.actor_high[finger * 3 : finger * 3 + 3]
             wanted = np.array([s["Target1"], s["Target2"], s["Target3"]])
@@ -431,9 +578,12 @@ class SimulatedController:
             self._clipped[finger] = bool(np.any(clipped != wanted))
             self._targets[finger * 3 : finger * 3 + 3] = clipped
         elif mode in (Mode.IDLE, Mode.HOLD):
-            self._set_state(ControllerState.READY)  # hold: targets in force stay frozen
+            if self.state == ControllerState.ACTIVE:
+                self._set_state(ControllerState.READY)  # hold: targets in force stay frozen
         else:
             self.stats["bad_mode"] += 1
+        if s["FaultReset"] and finger == N_FINGERS - 1 and self._pending is None:
+            self._send_burst()  # acknowledge the activation without waiting for a refresh
 
     def _on_estop(self, frame: Decoded) -> None:
         s = frame.signals
@@ -441,15 +591,22 @@ class SimulatedController:
         if action == EStopAction.STOP:
             self._latch_estop(_enum(EStopSource, s["Source"]), _enum(EStopReason, s["Reason"]))
         elif action == EStopAction.RESET and self.state == ControllerState.ESTOP:
-            self.faults = Fault(0)
-            self.estop_source = self.estop_reason = None
-            self._set_state(ControllerState.READY)
+            if int(s["Source"]) == EStopSource.PC and self.estop_source == EStopSource.PC:
+                self._release_estop()
+            else:  # an operator's or the controller's stop needs the local reset
+                self.stats["release_refused"] += 1
         self._send_burst()
 
     def _on_reset(self, frame: Decoded) -> None:
         s = frame.signals
-        if self.state == ControllerState.ESTOP:
+        if self.state in (ControllerState.ESTOP, ControllerState.FAULT):
             self.stats["reset_refused"] += 1
+            self._send_burst()
+            return
+        counter = int(s["Counter"])
+        if counter == self._echo and self.state == ControllerState.READY:
+            self.stats["reset_repeated"] += 1  # a re-sent request already done
+            self._send_burst()
             return
         code = int(s["Posture"])
         if code not in POSTURE_CODES.values():
@@ -464,9 +621,9 @@ class SimulatedController:
             self._reading = reading
         self._targets = np.array(reading.actor_targets, dtype=np.float64)
         self._pending = None
-        self.faults &= ~(Fault.COMMAND_WATCHDOG | Fault.HEARTBEAT_WATCHDOG)
+        self.faults &= ~_WATCHDOGS
+        self._clipped[:] = False
         self._set_state(ControllerState.READY)
-        counter = int(s["Counter"])
         self._echo = counter
         self._echo_time = self.time
         self._imu_seq += 1
@@ -508,28 +665,39 @@ class SimulatedController:
                 status |= FingerStatus.TARGET_CLIPPED
             if holding:
                 status |= FingerStatus.HOLDING
+            if f in self._encoder_faults:
+                status |= FingerStatus.ENCODER_FAULT
             self._send(self.codec.finger_feedback(f + 1, pos[sl], self._finger_echo[f], status))
         for msg in self.codec.imu_frames(
             reading.ball_quat, reading.ball_euler, reading.gyro, reading.accel, self._imu_seq
         ):
             self._send(msg)
+        ir_ok = not (self._conditions & Fault.IR_SENSOR)
         self._send(
             self.codec.controller_status(
-                reading.ball_height,
+                reading.ball_height if ir_ok else 0.0,
                 int(self.faults),
                 self.state,
                 self._echo,
                 self.time - self._echo_time,
                 self.ticks,
+                stop_source=int(self.estop_source or EStopSource.NONE),
             )
         )
         self._last_burst_wall = time.monotonic()
 
     def _send_heartbeat(self) -> None:
         self._send(
-            self.codec.controller_heartbeat(self.state, self._hb_counter, self.config.version)
+            self.codec.controller_heartbeat(
+                self.state, self._hb_counter, self.version, boot_id=self.boot_id
+            )
         )
-        self._hb_counter = counter_next(self._hb_counter)
+        self._hb_counter = rolling_next(self._hb_counter)
+
+
+def _new_boot_id() -> int:
+    """A boot id 1..65535 (from the OS's entropy: a controller has no seed to inject)."""
+    return int.from_bytes(os.urandom(2), "little") % 65535 + 1
 
 
 def _enum(kind: type[Any], value: float) -> Any:

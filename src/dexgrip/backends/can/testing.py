@@ -14,15 +14,15 @@ from numpy.typing import ArrayLike, NDArray
 
 from dexgrip.backends.base import Backend, GripperState
 from dexgrip.backends.can.backend import DEFAULT_ACTOR_HIGH, DEFAULT_ACTOR_LOW, CanBackend
+from dexgrip.backends.can.postures import model_postures
 from dexgrip.backends.can.simulated_controller import SimulatedController
 from dexgrip.constants import N_ACTORS, POSTURES
 from dexgrip.rotations import euler_to_quat, quat_to_euler
 
-#: Posture targets of the toy gripper, rad.
-TOY_POSTURES: dict[str, NDArray[np.float64]] = {
-    "rest": np.zeros(N_ACTORS),
-    "grasp": np.tile([0.0, 0.2, 0.6], 4),
-}
+
+def toy_postures() -> dict[str, NDArray[np.float64]]:
+    """Posture targets of the toy gripper, rad: the model's keyframes (as the contract's)."""
+    return {k: np.asarray(v, dtype=np.float64) for k, v in model_postures().items()}
 
 
 class ToyGripper(Backend):
@@ -50,7 +50,7 @@ class ToyGripper(Backend):
         self, posture: str = "rest", *, ball_quat: ArrayLike | None = None, seed: int | None = None
     ) -> GripperState:
         self.check_posture(posture)
-        self._targets = TOY_POSTURES[posture].copy()
+        self._targets = toy_postures()[posture].copy()
         self._pos = self._targets.copy()
         self._quat0 = (
             np.array([1.0, 0.0, 0.0, 0.0])
