@@ -1130,6 +1130,14 @@ class CanBackend(Backend):
             )
 
     def _raise_if_hardware_fault(self) -> None:
+        bad = [
+            f + 1 for f in range(N_FINGERS) if self._finger_status[f] & FingerStatus.ENCODER_FAULT
+        ]
+        if bad:
+            raise HardwareError(
+                f"encoder fault on finger {', '.join(map(str, bad))} (FingerFeedback Status "
+                "ENCODER_FAULT); the gripper holds; check the encoder cable, then activate()"
+            )
         st = self._status
         if st is not None:
             faults = Fault(int(st["Faults"]) & HARDWARE_FAULTS)
@@ -1139,14 +1147,6 @@ class CanBackend(Backend):
                     f"({ControllerState(int(st['State'])).name}); the gripper holds; "
                     f"{_fault_fix(faults)}"
                 )
-        bad = [
-            f + 1 for f in range(N_FINGERS) if self._finger_status[f] & FingerStatus.ENCODER_FAULT
-        ]
-        if bad:
-            raise HardwareError(
-                f"encoder fault on finger {', '.join(map(str, bad))} (FingerFeedback Status "
-                "ENCODER_FAULT); the gripper holds; check the encoder cable"
-            )
 
     def _activation_refused(self, counter: int, bursts: int) -> str | None:
         """Why the controller refused the activation, once it has seen it; None otherwise."""

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import threading
+import time
 import uuid
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
@@ -15,6 +16,7 @@ from numpy.typing import ArrayLike, NDArray
 from dexgrip.backends.base import Backend, GripperState
 from dexgrip.backends.can.backend import DEFAULT_ACTOR_HIGH, DEFAULT_ACTOR_LOW, CanBackend
 from dexgrip.backends.can.postures import model_postures
+from dexgrip.backends.can.protocol import COUNTER_NONE, ControllerState
 from dexgrip.backends.can.simulated_controller import SimulatedController
 from dexgrip.constants import N_ACTORS, POSTURES
 from dexgrip.rotations import euler_to_quat, quat_to_euler
@@ -173,3 +175,58 @@ def sim_rig(
             yield ctl, be
         finally:
             be.close()
+
+
+class EchoOnArrivalController(SimulatedController):
+    """A deliberately non-conforming controller: it echoes a ResetRequest's counter (in READY)
+    as soon as the request arrives and only reaches the posture ``move_time`` wall seconds
+    later, as a PLC that moves slowly would; meanwhile its bursts show the old positions. The
+    contract says the echo means "done"; the PC must not be fooled and the conformance test must
+    flag it."""
+
+    def __init__(self, *args: Any, move_time: float = 0.15, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.move_time = move_time
+        self._late: tuple[Any, float] | None = None
+
+    def _on_reset(self, frame: Any) -> None:
+        if self.state in (ControllerState.READY, ControllerState.ACTIVE):
+            self._echo = int(frame.signals["Counter"])  # "done" before moving
+            self._echo_time = self.time
+            self._set_state(ControllerState.READY)
+            self._late = (frame, time.monotonic() + self.move_time)
+            self._send_burst()
+            return
+        super()._on_reset(frame)
+
+    def _service(self, now: float) -> None:
+        if self._late is not None and now >= self._late[1]:
+            frame, self._late = self._late[0], None
+            self._echo = COUNTER_NONE  # not a repeat: the move happens now
+            super()._on_reset(frame)
+        super()._service(now)
+
+
+class BlockedGripper(ToyGripper):
+    """A toy gripper whose ``grasp`` reset stops short: finger 2's swing actor ends ``short``
+    rad before its target (a ball or an obstacle in the way)."""
+
+    def __init__(self, short: float = 0.36, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        self.short = short
+        self._blocked = False
+
+    def reset(
+        self, posture: str = "rest", *, ball_quat: ArrayLike | None = None, seed: int | None = None
+    ) -> GripperState:
+        super().reset(posture, ball_quat=ball_quat, seed=seed)
+        self._blocked = posture == "grasp"
+        if self._blocked:
+            self._pos[4] -= self.short
+        return self.read()
+
+    def advance(self) -> GripperState:
+        super().advance()
+        if self._blocked:
+            self._pos[4] = min(self._pos[4], self._targets[4] - self.short)
+        return self.read()
