@@ -24,6 +24,7 @@ COMMANDS = [
     ["hw", "jog"],
     ["hw", "run"],
     ["hw", "sim-controller"],
+    ["hw", "conformance"],
 ]
 
 

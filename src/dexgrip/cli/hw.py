@@ -1,4 +1,4 @@
-"""``dexgrip hw``: the gripper over CAN - check, jog an actor, run a policy, simulated controller.
+"""``dexgrip hw``: the gripper over CAN - check, jog, run a policy, conformance, sim controller.
 
 Every subcommand talks to a CECX controller (or the :class:`SimulatedController`) through
 :class:`~dexgrip.backends.can.CanBackend`. ``--sim`` starts a simulated controller (MuJoCo
@@ -12,7 +12,7 @@ import contextlib
 import itertools
 import math
 import os
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -23,8 +23,12 @@ EPILOG = """examples:
   dexgrip hw check --sim                                  # no hardware: simulated controller
   dexgrip hw jog --interface socketcan --channel can0 --finger 2 --actor bend --deg 5
   dexgrip hw run --interface socketcan --channel can0 --imu-serial /dev/ttyUSB0 --run runs/x
+  dexgrip hw conformance --interface socketcan --channel can0   # judge a controller program
   dexgrip hw sim-controller --interface socketcan --channel vcan0 --time-scale 1
 """
+
+#: Largest ``hw jog --deg``, degrees: a jog is a small test move, not a way around the limits.
+JOG_MAX_DEG = 10.0
 
 _SIM_IDS = itertools.count()
 
@@ -32,7 +36,7 @@ _SIM_IDS = itertools.count()
 def add_parsers(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "hw",
-        help="the gripper over CAN: check, jog, run a policy, simulated controller",
+        help="the gripper over CAN: check, jog, run a policy, conformance, simulated controller",
         description=__doc__,
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -50,7 +54,12 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     j.add_argument(
         "--actor", choices=("lateral", "swing", "bend"), required=True, help="actor 1, 2 or 3"
     )
-    j.add_argument("--deg", type=float, required=True, help="change of the target, degrees")
+    j.add_argument(
+        "--deg",
+        type=float,
+        required=True,
+        help=f"change of the target, degrees (at most +-{JOG_MAX_DEG:g})",
+    )
     j.add_argument("--periods", type=positive_int, default=5, help="control periods to hold")
     j.add_argument("--posture", default="rest", help="posture to start from")
     j.set_defaults(func=cmd_jog)
@@ -67,6 +76,24 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     r.add_argument("--max-options", type=positive_int, default=50, help="high-level actions")
     r.add_argument("--seed", type=int, default=0, help="seed (orientation asked of a sim)")
     r.set_defaults(func=cmd_run)
+
+    k = hw.add_parser(
+        "conformance",
+        help="judge a controller program against the CAN contract, clause by clause",
+        description="Run a scripted session against the controller on the bus and report, per "
+        "clause of docs/can_protocol.md, pass / fail (with the frames that show it) / skip. "
+        "Commands only the contract's postures and the measured positions (+ at most 0.02 rad).",
+    )
+    k.add_argument("--interface", default=None, help="python-can interface, e.g. socketcan")
+    k.add_argument("--channel", default=None, help="channel, e.g. can0")
+    k.add_argument("--bitrate", type=int, default=500_000, help="bit/s (>= 500000)")
+    k.add_argument(
+        "--operator", action="store_true", help="prompt a person to press and reset the stop button"
+    )
+    k.add_argument(
+        "--sim", action="store_true", help="judge the simulated controller (private virtual bus)"
+    )
+    k.set_defaults(func=cmd_conformance)
 
     s = hw.add_parser("sim-controller", help="serve the simulated controller on a CAN channel")
     s.add_argument("--interface", required=True, help="python-can interface (socketcan, ...)")
@@ -85,7 +112,11 @@ def _bus_flags(p: argparse.ArgumentParser) -> None:
     g.add_argument("--interface", default=None, help="python-can interface, e.g. socketcan")
     g.add_argument("--channel", default=None, help="channel, e.g. can0")
     g.add_argument("--bitrate", type=int, default=500_000, help="bit/s (>= 500000)")
-    g.add_argument("--imu-serial", default=None, metavar="PORT", help="IMU on a serial port")
+    imu = g.add_mutually_exclusive_group()
+    imu.add_argument("--imu-serial", default=None, metavar="PORT", help="IMU on a serial port")
+    imu.add_argument(
+        "--no-imu", action="store_true", help="run without an IMU (orientation reads NaN)"
+    )
     g.add_argument("--control-period", type=float, default=None, help="s per control period")
     g.add_argument(
         "--sim", action="store_true", help="start a simulated controller here (virtual bus)"
@@ -104,6 +135,11 @@ def open_backend(args: argparse.Namespace) -> Iterator[Any]:
         from dexgrip.backends.can import SerialImu
 
         kw["imu"] = SerialImu(args.imu_serial)
+    elif getattr(args, "no_imu", False):
+        from dexgrip.backends.can import NoImu
+
+        kw["imu"] = NoImu()
+        kw["require_imu"] = False
     with contextlib.ExitStack() as stack:
         if args.sim:
             if args.interface not in (None, "virtual"):
@@ -134,8 +170,16 @@ def _describe(state: Any) -> list[str]:
 
     deg = [math.degrees(v) for v in state.actor_positions]
     lines = [f"height {state.ball_height * 1000:.1f} mm (IR sensor)"]
-    r, p, y = (math.degrees(v) for v in state.ball_euler)
-    lines.append(f"IMU roll {r:.1f} pitch {p:.1f} yaw {y:.1f} deg")
+    if all(math.isfinite(v) for v in state.ball_euler):
+        r, p, y = (math.degrees(v) for v in state.ball_euler)
+        lines.append(f"IMU roll {r:.1f} pitch {p:.1f} yaw {y:.1f} deg")
+    else:
+        lines.append("IMU: none")
+    if state.faults:
+        from dexgrip.backends.can.protocol import Fault
+
+        names = "+".join(f.name for f in Fault if f.name and state.faults & f)
+        lines.append(f"controller faults: {names}")
     for f in range(4):
         names = ACTOR_NAMES[3 * f : 3 * f + 3]
         cells = ", ".join(
@@ -146,10 +190,25 @@ def _describe(state: Any) -> list[str]:
     return lines
 
 
+def _plan(be: Any, posture: str) -> str:
+    targets = be.posture_targets(posture)
+    where = (
+        ""
+        if targets is None
+        else " (" + ", ".join(f"{math.degrees(v):.0f}" for v in targets[:3]) + " deg on finger 1, "
+        "the same on 2-4)"
+    )
+    return (
+        f"will move: reset to {posture!r}{where}, then activate holding it, one control period, "
+        "then Mode=IDLE (the gripper holds)"
+    )
+
+
 def cmd_check(args: argparse.Namespace) -> int:
-    """Connect, reset, print a reading and the link statistics."""
+    """Connect, say what will move, reset, print a reading and the link statistics."""
     with open_backend(args) as be:
         echo(f"connected: {be.channel_info}, control period {be.control_period} s")
+        echo(_plan(be, args.posture))
         state = be.reset(args.posture)
         state = be.advance()
         for line in _describe(state):
@@ -166,8 +225,17 @@ def cmd_jog(args: argparse.Namespace) -> int:
 
     from dexgrip.constants import actor_index
 
+    if not math.isfinite(args.deg) or abs(args.deg) > JOG_MAX_DEG:
+        raise CliError(
+            f"--deg {args.deg:g} is beyond the jog limit of +-{JOG_MAX_DEG:g} deg; jog in "
+            "smaller steps"
+        )
     i = actor_index(args.finger, args.actor)
     with open_backend(args) as be:
+        echo(
+            f"will move: reset to {args.posture!r}, then finger {args.finger} {args.actor} by "
+            f"{args.deg:g} deg for {args.periods} control periods, then Mode=IDLE"
+        )
         state = be.reset(args.posture)
         targets = np.array(state.actor_targets, dtype=np.float64)
         before = math.degrees(state.actor_positions[i])
@@ -236,6 +304,53 @@ def cmd_run(args: argparse.Namespace) -> int:
         finally:
             env.close()
     return 0
+
+
+def cmd_conformance(args: argparse.Namespace) -> int:
+    """Judge the controller on the bus against the contract; exit 1 when a clause fails."""
+    import can
+
+    from dexgrip.backends.can.backend import _open_bus
+    from dexgrip.backends.can.conformance import report, run_conformance
+
+    def ask(instruction: str) -> None:
+        input(f"operator: {instruction}, then press Enter ")
+
+    prompt: Callable[[str], None] | None = ask if args.operator else None
+    with contextlib.ExitStack() as stack:
+        if args.sim:
+            if args.interface not in (None, "virtual"):
+                raise CliError("--sim runs on a private virtual bus; drop --interface/--channel")
+            from dexgrip.backends import MujocoBackend
+            from dexgrip.backends.can import SimulatedController
+
+            channel = f"dexgrip-conformance-{os.getpid()}-{next(_SIM_IDS)}"
+            ctl = stack.enter_context(
+                SimulatedController(
+                    MujocoBackend(), interface="virtual", channel=channel, own_backend=True
+                )
+            )
+            bus: can.BusABC = can.Bus(interface="virtual", channel=channel)
+
+            def button(instruction: str) -> None:  # the simulated stop button
+                if "press" in instruction:
+                    ctl.trigger_emergency_stop()
+                else:
+                    ctl.reset_local_stop()
+
+            prompt = button
+        else:
+            if args.interface is None or args.channel is None:
+                raise CliError(
+                    "give --interface and --channel (e.g. --interface socketcan --channel can0), "
+                    "or --sim to judge the simulated controller"
+                )
+            bus = _open_bus(args.interface, args.channel, args.bitrate, None)
+        stack.callback(bus.shutdown)
+        echo(f"conformance of the controller on {bus.channel_info} (takes about 10 s)")
+        clauses = run_conformance(bus, operator=prompt)
+        echo(report(clauses))
+    return 1 if any(c.passed is False for c in clauses) else 0
 
 
 def cmd_sim_controller(args: argparse.Namespace) -> int:

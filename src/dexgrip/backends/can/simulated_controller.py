@@ -570,6 +570,10 @@ class SimulatedController:
                 self._set_state(ControllerState.FAULT)
                 return
             self._set_state(ControllerState.ACTIVE)
+            # both watchdogs start on entering ACTIVE
+            self._last_command_wall = time.monotonic()
+            if self._last_pc_heartbeat_wall is not None:
+                self._last_pc_heartbeat_wall = self._last_command_wall
         if mode == Mode.POSITION:
             lo = self.backend.actor_low[finger * 3 : finger * 3 + 3]
             hi = self.backend.actor_high[finger * 3 : finger * 3 + 3]
