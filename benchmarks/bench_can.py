@@ -1,6 +1,7 @@
 """CAN path figures: round trips over the virtual bus, skill-env actions/s over CAN vs direct.
 
     python benchmarks/bench_can.py [--cycles 2000] [--repeats 5] [--steps 400]
+    python benchmarks/bench_can.py --soak 3000     # fault-injection soak only
 
 1. raw: one 8-byte frame out, an echo back (a bare responder thread, no codec): the floor of
    python-can's virtual bus.
@@ -10,6 +11,8 @@
 3. env: ``dexgrip/Skill-v0`` (rotate_right, random actions) on ``MujocoBackend`` directly and
    over CAN (SimulatedController running the same MujocoBackend physics): actions/s.
 4. bus load per 0.2 s control cycle at 500 kbit/s and 1 Mbit/s, worst-case bit stuffing.
+5. ``--soak N``: N control cycles with random faults (``testing.soak``): per fault the count and
+   the longest time to detect; mismatched outcomes, targets outside the limits, threads left.
 
 Each figure is the median of ``--repeats`` runs.
 """
@@ -123,7 +126,22 @@ def main() -> None:
     parser.add_argument("--cycles", type=int, default=2000, help="round trips per run")
     parser.add_argument("--repeats", type=int, default=5, help="runs; medians are reported")
     parser.add_argument("--steps", type=int, default=400, help="env steps per run")
+    parser.add_argument("--soak", type=int, default=None, help="run only a soak of N cycles")
     args = parser.parse_args()
+    if args.soak is not None:
+        from dexgrip.backends.can.testing import soak
+
+        start = time.perf_counter()
+        r = soak(args.soak, seed=0, fault_rate=0.1)
+        print(f"soak: {r['cycles']} cycles in {time.perf_counter() - start:.1f} s")
+        for key, n in sorted(r["counts"].items()):
+            t = r["detect_s"].get(key)
+            print(f"  {key:<22} {n:4d} x  detect <= {'-' if t is None else f'{t * 1e3:.0f} ms'}")
+        print(
+            f"mismatches {r['mismatches']}, outside limits {len(r['outside_limits'])} of "
+            f"{r['command_frames']} command frames, threads left {r['threads_left']}"
+        )
+        return
 
     raw_runs = [raw_round_trips(args.cycles) for _ in range(args.repeats)]
     rates = [len(r) / sum(r) for r in raw_runs]
@@ -154,7 +172,6 @@ def main() -> None:
     for label, rate, imu in (
         ("hardware: 50 Hz feedback, IMU over Bluetooth", 50.0, False),
         ("simulated: 50 Hz feedback + IMU frames", 50.0, True),
-        ("lock-step: one burst per cycle + IMU", 5.0, True),
     ):
         b = bits_per_cycle(codec, 0.2, rate, imu)
         loads = "  ".join(

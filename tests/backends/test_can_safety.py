@@ -297,8 +297,11 @@ def test_controller_restarted_with_another_protocol_version_is_refused() -> None
         with pytest.raises(HardwareError, match=r"(restarted as CAN protocol 3\.0|left ACTIVE)"):
             for _ in range(20):
                 be.advance()
+        with pytest.raises(HardwareError, match=r"(speaks|restarted as) CAN protocol 3\.0"):
+            be.reset("grasp")  # or, if its heartbeat comes late, the activation or first cycle
+            be.advance()
         with pytest.raises(HardwareError, match=r"speaks CAN protocol 3\.0"):
-            be.reset("grasp")
+            be.reset("grasp")  # refused for good
 
 
 def test_ready_controller_ignores_position_without_activation() -> None:

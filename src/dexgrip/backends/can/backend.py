@@ -358,6 +358,7 @@ class CanBackend(Backend):
                     lambda: (
                         self._rx_error is not None
                         or self.safety.state is Safety.ESTOP
+                        or self._controller_change is not None
                         or self._activation_refused(counter, bursts) is not None
                         or (
                             self._bursts > bursts
@@ -371,6 +372,7 @@ class CanBackend(Backend):
                 )
                 self._raise_if_rx_error()
                 self._raise_if_estop()
+                self._raise_if_controller_changed()
                 refused = self._activation_refused(counter, bursts)
                 if refused is not None:
                     raise HardwareError(refused)
@@ -479,6 +481,7 @@ class CanBackend(Backend):
                     )
                 )
 
+            first_sent = self._clock()
             send_request()
             sent_at = time.monotonic()
             with self._cond:
@@ -486,10 +489,15 @@ class CanBackend(Backend):
                     self._raise_if_rx_error()
                     self._raise_if_estop()
                     st = self._status
-                    if st is not None and int(st["State"]) == ControllerState.FAULT:
+                    if (
+                        st is not None
+                        and self._status_time > first_sent + 0.2  # the request has been seen
+                        and int(st["State"]) == ControllerState.FAULT
+                    ):
                         raise HardwareError(
                             f"reset to {posture!r} refused: controller fault: "
-                            f"{_fault_names(int(st['Faults']))}; fix the cause, then reset()"
+                            f"{_fault_names(int(st['Faults']))} still present; "
+                            f"{_fault_fix(Fault(int(st['Faults']) & HARDWARE_FAULTS))}"
                         )
                     if (
                         st is not None
@@ -542,17 +550,17 @@ class CanBackend(Backend):
         limited = self._limit(clipped, self._cycle_base)
         if np.any(limited != clipped):
             self.stats["rate_limited_commands"] += 1
-        self._targets = limited
-        if self._clock() - self._last_set_time < self.config.min_command_interval:
-            self._sent = False  # advance() sends the newest targets
-            self.stats["deferred_sets"] += 1
-        else:
-            self._counter = counter_next(self._counter)
-            try:
+        try:
+            self._targets = limited
+            if self._clock() - self._last_set_time < self.config.min_command_interval:
+                self._sent = False  # advance() sends the newest targets
+                self.stats["deferred_sets"] += 1
+            else:
+                self._counter = counter_next(self._counter)
                 self._send_command()
-            except BaseException as exc:
-                self._enter_hold(_why(exc))
-                raise
+        except BaseException as exc:  # Ctrl-C included: hold, then let it propagate
+            self._enter_hold(_why(exc))
+            raise
         return limited.copy()
 
     def advance(self) -> GripperState:

@@ -91,6 +91,7 @@ class FaultCase:
     fault: str  # what goes wrong
     detected_by: str  # the check that sees it, and how soon (defaults of CanBackendConfig)
     outcome: str  # what the PC and the controller do
+    error: str | None = None  # regex the HardwareError's message matches; None: no error
 
 
 #: Every fault the contract names, its detection and its safe outcome. "Hold" = the PC sends
@@ -114,12 +115,14 @@ FAULT_TABLE: tuple[FaultCase, ...] = (
         "command frames of a finger always lost",
         "more than `retransmit` (3) re-sends",
         "HardwareError `FingerCommandf frames are lost`, hold",
+        r"FingerCommand\d frames are lost",
     ),
     FaultCase(
         "feedback_lost_always",
         "feedback frames of a finger always lost",
         "no frame of finger f in `retransmit` + 1 (4) bursts",
         "HardwareError `FingerFeedbackf frames are lost`, hold",
+        r"feedback frames of finger \d are lost",
     ),
     FaultCase(
         "duplicate",
@@ -132,12 +135,14 @@ FAULT_TABLE: tuple[FaultCase, ...] = (
         "controller silent",
         "no ControllerStatus for `feedback_timeout` (0.5 s)",
         "HardwareError `feedback stale`, hold; reset() recovers",
+        r"feedback stale",
     ),
     FaultCase(
         "no_echo",
         "controller stops echoing the counter",
         "CounterEcho != n for `echo_timeout` (0.5 s)",
         "HardwareError `stopped echoing the command counter`, hold",
+        r"stopped echoing the command counter",
     ),
     FaultCase(
         "pressure_low",
@@ -147,30 +152,36 @@ FAULT_TABLE: tuple[FaultCase, ...] = (
             "controller FAULT (valves closed, holding); HardwareError `controller fault: "
             "PRESSURE_LOW`, hold"
         ),
+        r"controller fault: PRESSURE_LOW",
     ),
     FaultCase(
         "ir_sensor",
         "IR height sensor failed (Faults.IR_SENSOR)",
         "next ControllerStatus",
         "controller FAULT; `ball_height` NaN; HardwareError `controller fault: IR_SENSOR`, hold",
+        r"controller fault: IR_SENSOR",
     ),
     FaultCase(
         "internal",
         "PLC program fault (Faults.INTERNAL)",
         "next ControllerStatus",
         "controller FAULT until restarted; HardwareError `controller fault: INTERNAL`, hold",
+        r"controller fault: INTERNAL",
     ),
     FaultCase(
         "encoder",
         "implausible encoder (Status.ENCODER_FAULT)",
         "next FingerFeedback",
         "controller FAULT; HardwareError `encoder fault on finger f`, hold",
+        r"encoder fault on finger \d",
     ),
     FaultCase(
         "operator_stop",
         "operator presses the stop button",
         "EmergencyStop frame (Source=OPERATOR), or status ESTOP",
-        "ESTOP on both sides; only a local reset at the controller releases it",
+        "ESTOP on both sides, HardwareError `emergency stop from the operator ... is latched`; "
+        "only a local reset at the controller releases it",
+        r"emergency stop .*(operator|OPERATOR)",
     ),
     FaultCase(
         "pc_stop",
@@ -186,18 +197,21 @@ FAULT_TABLE: tuple[FaultCase, ...] = (
         "controller reboots while connected",
         "ControllerHeartbeat.BootId changes, or state BOOT/READY while active (<= 0.1 s)",
         "HardwareError `controller rebooted`, hold; activate() or reset() re-activates",
+        r"controller (rebooted|left ACTIVE)",
     ),
     FaultCase(
         "version_change",
         "controller restarts with another protocol major version",
         "ControllerHeartbeat version (<= 0.1 s)",
         "HardwareError `controller speaks CAN protocol`, hold; refused until reconnected",
+        r"(restarted as CAN protocol|speaks CAN protocol|left ACTIVE)",
     ),
     FaultCase(
         "partial_set",
         "send error in the middle of a command set",
         "`can.CanError` from bus.send",
         "HardwareError `command set n incomplete`, hold (some fingers got the new target)",
+        r"command set \d+ (incomplete|not sent)",
     ),
     FaultCase(
         "rate",
@@ -213,6 +227,7 @@ FAULT_TABLE: tuple[FaultCase, ...] = (
         "IMU stale (Bluetooth link or battery)",
         "newest sample older than `imu_timeout` (0.5 s) at a reading",
         "HardwareError `IMU stale`, hold; with `require_imu=False` the orientation reads NaN",
+        r"IMU stale",
     ),
     FaultCase(
         "pc_silent",
@@ -223,20 +238,23 @@ FAULT_TABLE: tuple[FaultCase, ...] = (
         ),
         (
             "controller HOLD + COMMAND_WATCHDOG / HEARTBEAT_WATCHDOG; PC HardwareError `controller "
-            "is in HOLD`; activate() clears it"
+            "is in HOLD`, hold; activate() clears it"
         ),
+        r"controller is in HOLD",
     ),
     FaultCase(
         "bus_error",
         "bus error in the receive thread",
         "python-can Notifier -> on_error",
         "HardwareError `bus error in the receive thread` (latched; recreate the backend)",
+        r"bus error in the receive thread",
     ),
     FaultCase(
         "interrupt",
         "Ctrl-C (KeyboardInterrupt) inside advance()",
         "immediately",
         "hold, then the KeyboardInterrupt propagates",
+        r"KeyboardInterrupt",
     ),
 )
 

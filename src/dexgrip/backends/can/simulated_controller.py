@@ -603,7 +603,8 @@ class SimulatedController:
 
     def _on_reset(self, frame: Decoded) -> None:
         s = frame.signals
-        if self.state in (ControllerState.ESTOP, ControllerState.FAULT):
+        present = self._conditions | (Fault.ENCODER if self._encoder_faults else Fault(0))
+        if self.state == ControllerState.ESTOP or (self.state == ControllerState.FAULT and present):
             self.stats["reset_refused"] += 1
             self._send_burst()
             return
@@ -625,7 +626,7 @@ class SimulatedController:
             self._reading = reading
         self._targets = np.array(reading.actor_targets, dtype=np.float64)
         self._pending = None
-        self.faults &= ~_WATCHDOGS
+        self.faults = Fault(0)  # watchdogs and faults whose cause is gone
         self._clipped[:] = False
         self._set_state(ControllerState.READY)
         self._echo = counter

@@ -11,12 +11,23 @@ from typing import Any
 
 import can
 import numpy as np
+from can.interfaces.virtual import VirtualBus
 from numpy.typing import ArrayLike, NDArray
 
-from dexgrip.backends.base import Backend, GripperState
+from dexgrip.backends.base import Backend, GripperState, HardwareError
 from dexgrip.backends.can.backend import DEFAULT_ACTOR_HIGH, DEFAULT_ACTOR_LOW, CanBackend
 from dexgrip.backends.can.postures import model_postures
-from dexgrip.backends.can.protocol import COUNTER_NONE, ControllerState
+from dexgrip.backends.can.protocol import (
+    COUNTER_NONE,
+    FINGER_COMMAND_IDS,
+    FINGER_FEEDBACK_IDS,
+    IMU_IDS,
+    Codec,
+    ControllerState,
+    Fault,
+    FrameId,
+)
+from dexgrip.backends.can.safety import FAULT_TABLE, Safety
 from dexgrip.backends.can.simulated_controller import SimulatedController
 from dexgrip.constants import N_ACTORS, POSTURES
 from dexgrip.rotations import euler_to_quat, quat_to_euler
@@ -230,3 +241,252 @@ class BlockedGripper(ToyGripper):
         if self._blocked:
             self._pos[4] = min(self._pos[4], self._targets[4] - self.short)
         return self.read()
+
+
+# --- fault-injection soak ------------------------------------------------------------------------
+#: The rows of :data:`~dexgrip.backends.can.safety.FAULT_TABLE` that :func:`soak` injects; each
+#: must end in its row's ``error`` (a HardwareError matching it), or recover where that is None.
+SOAK_KEYS: tuple[str, ...] = (
+    "feedback_drop",
+    "command_drop",
+    "duplicate",
+    "rate",
+    "command_lost_always",
+    "feedback_lost_always",
+    "silent",
+    "pressure_low",
+    "ir_sensor",
+    "internal",
+    "encoder",
+    "operator_stop",
+    "pc_stop",
+    "reboot",
+    "partial_set",
+    "imu_stale",
+    "interrupt",
+)
+
+
+class _SoakBus(VirtualBus):
+    """The backend's bus in the soak: its ``fail_at``-th FingerCommand frame fails to send."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.fail_at: int | None = None
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        if self.fail_at is not None and msg.arbitration_id in FINGER_COMMAND_IDS:
+            self.fail_at -= 1
+            if self.fail_at <= 0:
+                self.fail_at = None
+                raise can.CanOperationError("transmit buffer full (soak)")
+        super().send(msg, timeout)
+
+
+class _WireCheck(can.Listener):
+    """A third node on the bus: counts command targets outside the limits."""
+
+    def __init__(self, low: NDArray[np.float64], high: NDArray[np.float64]) -> None:
+        self.codec = Codec()
+        self.low, self.high = low, high
+        self.frames = 0
+        self.outside: list[str] = []
+
+    def on_message_received(self, msg: can.Message) -> None:
+        if msg.arbitration_id not in FINGER_COMMAND_IDS or len(msg.data) != 8:
+            return
+        f = FINGER_COMMAND_IDS.index(FrameId(msg.arbitration_id))
+        s = self.codec.decode(msg).signals
+        t = np.array([s["Target1"], s["Target2"], s["Target3"]])
+        lo, hi = self.low[3 * f : 3 * f + 3] - 1e-4, self.high[3 * f : 3 * f + 3] + 1e-4
+        self.frames += 1
+        if np.any(t < lo) or np.any(t > hi):
+            self.outside.append(f"finger {f + 1}: {t}")
+
+
+def soak(cycles: int, seed: int = 0, fault_rate: float = 0.1) -> dict[str, Any]:
+    """Run ``cycles`` control cycles against a lock-step toy controller, injecting a random fault
+    of :data:`SOAK_KEYS` before a cycle with probability ``fault_rate``; check that each
+    ends in its outcome, recover (release / reset) and go on.
+
+    Returns counts per fault, the longest time to detect per fault (s, wall), the frames on the
+    wire outside the limits (must be none), threads left behind, and ``mismatches``: faults whose
+    outcome was not the documented one (must be empty). Raises nothing for a wrong outcome.
+    """
+    import re
+
+    rng = np.random.default_rng(seed)
+    keys = sorted(SOAK_KEYS)
+    expected = {c.key: c.error for c in FAULT_TABLE}
+    before = set(threading.enumerate())
+    channel = unique_channel("dexgrip-soak")
+    tx, rx = Switch(), Switch()
+    counts: dict[str, int] = {k: 0 for k in keys}
+    detect: dict[str, float] = {}
+    mismatches: list[str] = []
+    armed = threading.Event()
+    main_thread = threading.current_thread()
+
+    def clock() -> float:
+        if armed.is_set() and threading.current_thread() is main_thread:
+            armed.clear()
+            raise KeyboardInterrupt
+        return time.monotonic()
+
+    ctl = SimulatedController(
+        ToyGripper(),
+        interface="virtual",
+        channel=channel,
+        tx_filter=tx,
+        rx_filter=rx,
+        command_timeout=2.0,
+        heartbeat_timeout=2.0,
+    )
+    done = 0
+    with ctl:
+        bus = _SoakBus(channel=channel)
+        spy_bus = can.Bus(interface="virtual", channel=channel)
+        be = CanBackend(
+            bus=bus,
+            clock=clock,
+            feedback_timeout=0.15,
+            echo_timeout=0.15,
+            cycle_timeout=1.0,
+            imu_timeout=0.15,
+            min_command_interval=0.0,
+        )
+        wire = _WireCheck(be.actor_low, be.actor_high)
+        notifier = can.Notifier(spy_bus, [wire])
+        try:
+            state = be.reset("grasp")
+            base = state.actor_targets.copy()
+            while done < cycles:
+                key = keys[int(rng.integers(len(keys)))] if rng.random() < fault_rate else None
+                if key is None:
+                    be.command(base + 0.05 * rng.uniform(-1, 1, N_ACTORS))
+                    be.advance()
+                    done += 1
+                    continue
+                counts[key] += 1
+                start = time.monotonic()
+                error: HardwareError | KeyboardInterrupt | None = None
+                try:
+                    _inject(key, ctl, be, bus, tx, rx, rng, base, armed)
+                    for _ in range(20):
+                        be.command(base + 0.05 * rng.uniform(-1, 1, N_ACTORS))
+                        be.advance()
+                        done += 1
+                        if expected[key] is None:
+                            break
+                except (HardwareError, KeyboardInterrupt) as exc:
+                    error = exc
+                took = time.monotonic() - start
+                want = expected[key]
+                got = None if error is None else f"{type(error).__name__}: {error}"
+                if (want is None) != (got is None) or (
+                    want is not None and not re.search(want, got or "")
+                ):
+                    mismatches.append(f"{key}: expected {want!r}, got {got!r}")
+                elif error is not None:
+                    detect[key] = max(detect.get(key, 0.0), took)
+                    if be.safety.state not in (Safety.HOLD, Safety.ESTOP):
+                        mismatches.append(f"{key}: backend {be.safety.state.name}, not holding")
+                _recover(key, ctl, be, tx, rx)
+                state = be.reset("grasp")
+                base = state.actor_targets.copy()
+        finally:
+            be.close()
+            notifier.stop()
+            spy_bus.shutdown()
+            bus.shutdown()
+    left = [t.name for t in threading.enumerate() if t not in before and t.is_alive()]
+    return {
+        "cycles": done,
+        "counts": counts,
+        "detect_s": detect,
+        "mismatches": mismatches,
+        "outside_limits": wire.outside,
+        "command_frames": wire.frames,
+        "threads_left": left,
+    }
+
+
+def _inject(
+    key: str,
+    ctl: SimulatedController,
+    be: CanBackend,
+    bus: _SoakBus,
+    tx: Switch,
+    rx: Switch,
+    rng: np.random.Generator,
+    base: NDArray[np.float64],
+    armed: threading.Event,
+) -> None:
+    with tx._lock, rx._lock:
+        if key == "feedback_drop":
+            tx.drop, tx.drop_count = {int(FINGER_FEEDBACK_IDS[int(rng.integers(4))])}, 1
+        elif key == "command_drop":
+            rx.drop, rx.drop_count = {int(FINGER_COMMAND_IDS[int(rng.integers(4))])}, 1
+        elif key == "duplicate":
+            tx.duplicate = {int(FrameId.CONTROLLER_STATUS), *map(int, FINGER_FEEDBACK_IDS)}
+        elif key == "command_lost_always":
+            rx.drop, rx.drop_count = {int(FrameId.FINGER_COMMAND_3)}, None
+        elif key == "feedback_lost_always":
+            tx.drop, tx.drop_count = {int(FrameId.FINGER_FEEDBACK_2)}, None
+        elif key == "silent":
+            tx.silent = True
+        elif key == "imu_stale":
+            tx.drop, tx.drop_count = {int(f) for f in IMU_IDS}, None
+    if key == "imu_stale":  # the link is down for longer than imu_timeout (wall time)
+        time.sleep(be.config.imu_timeout + 0.05)
+    if key == "rate":
+        be.command(base + rng.choice([-1.0, 1.0]) * 50.0)  # clipped and rate limited
+    elif key in ("pressure_low", "ir_sensor", "internal"):
+        ctl.inject_fault(Fault[key.upper()])
+        ctl.wait_until(lambda c: c.state == ControllerState.FAULT)
+    elif key == "encoder":
+        ctl.set_encoder_fault(4)
+        ctl.wait_until(lambda c: c.state == ControllerState.FAULT)
+    elif key == "operator_stop":
+        ctl.trigger_emergency_stop()
+        ctl.wait_until(lambda c: c.state == ControllerState.ESTOP)
+    elif key == "pc_stop":
+        with rx._lock:
+            rx.drop, rx.drop_count = {int(FrameId.EMERGENCY_STOP)}, 1
+        be.emergency_stop()  # confirmed despite the lost first frame, or raises
+        if ctl.state != ControllerState.ESTOP:
+            raise HardwareError("soak: the PC stop returned but the controller is not in ESTOP")
+        be.reset_emergency_stop()
+        be.reset("grasp")
+    elif key == "reboot":
+        boot = ctl.boot_id
+        ctl.reboot()
+        ctl.wait_until(lambda c: c.boot_id != boot and c.state == ControllerState.READY)
+    elif key == "partial_set":
+        bus.fail_at = int(rng.integers(1, 5))
+    elif key == "interrupt":
+        armed.set()
+
+
+def _recover(key: str, ctl: SimulatedController, be: CanBackend, tx: Switch, rx: Switch) -> None:
+    with tx._lock, rx._lock:
+        tx.drop, tx.drop_count, tx.duplicate, tx.silent = set(), None, set(), False
+        rx.drop, rx.drop_count = set(), None
+    if key in ("pressure_low", "ir_sensor"):
+        ctl.inject_fault(Fault[key.upper()], present=False)
+    elif key == "internal":
+        ctl.reboot()  # only a restart clears INTERNAL
+        ctl.wait_until(lambda c: c.state == ControllerState.READY and not c.faults)
+    if key in ("internal", "reboot"):  # the PC has heard the new boot id before it resets
+        with be._cond:
+            be._cond.wait_for(
+                lambda: be._ctrl_heartbeat is not None
+                and int(be._ctrl_heartbeat["BootId"]) == ctl.boot_id,
+                timeout=1.0,
+            )
+    elif key == "encoder":
+        ctl.set_encoder_fault(4, present=False)
+    elif key == "operator_stop":
+        ctl.reset_local_stop()
+        ctl.wait_until(lambda c: c.state != ControllerState.ESTOP)
+        be.reset_emergency_stop()
