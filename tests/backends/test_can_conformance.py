@@ -20,7 +20,7 @@ from dexgrip.backends.can.testing import (
 from dexgrip.cli.main import main
 
 pytestmark = pytest.mark.timeout(60)
-QUICK = {"command_timeout": 0.3, "heartbeat_timeout": 0.3}
+QUICK = {"command_timeout": 1.0, "heartbeat_timeout": 0.6}  # below the contract, above pauses
 
 
 @pytest.fixture(autouse=True)
