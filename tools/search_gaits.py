@@ -20,6 +20,12 @@ tilt candidates and 2,000 of the 25,814 twists). ``--axis y`` searches the y til
 own (``rotate_y_neg``, the same candidates with the pairs' roles swapped; stage 2 keeps the
 x tilts), since the model's y tilts are slower than its x tilts with the derived cycle.
 
+``--ensemble N`` scores every candidate on N grippers drawn from the default
+``dexgrip.backends.PhysicsRanges`` (the same N for every candidate) instead of the nominal
+model: stage 1 ranks by the mean minus ``--spread`` standard deviations of the degrees per
+action over the N grippers and drops a candidate that dropped the ball on any of them; stage 2
+runs the task on randomised grippers with the ``realistic`` sensors.
+
 ``start`` searches a *start cycle* for the tilts: a closed 4-action cycle played once before
 the current cycle, since a tilt's first cycle turns the ball little (``tools/measure_gaits.py
 --cycles``). Candidates: every pair of closed 4-move words (16,129). Stage 1 plays start cycle
@@ -124,23 +130,30 @@ def _swap_pairs(cycle: Cycle) -> Cycle:
     return tuple((j, i) for i, j in cycle)
 
 
-def screen(args: tuple[str, Cycle]) -> tuple[Cycle, float, bool]:
-    """Degrees per action about the skill's axis (mean of two starts), and whether it dropped."""
-    skill, cycle = args
-    env = SkillEnv(skill)
-    turned, dropped, steps = 0.0, False, 48
+def screen(args: tuple[str, Cycle, int, float]) -> tuple[Cycle, float, bool]:
+    """Degrees per action about the skill's axis (mean of two starts, or mean minus ``spread``
+    standard deviations over ``ensemble`` randomised grippers), and whether it dropped."""
+    skill, cycle, ensemble, spread = args
+    env = SkillEnv(skill, randomize=True if ensemble else None)
+    steps = 48
+    per_start: list[float] = []
+    dropped = False
     try:
-        for seed in (0, 1):
+        for seed in range(ensemble or 2):
             env.reset(seed=seed)
+            turned = 0.0
             for t in range(steps):
                 _, _, term, _, info = env.step(pair_to_action(*cycle[t % len(cycle)]))
                 turned += info["angle_change"]
                 if term:
                     dropped = True
                     break
+            per_start.append(turned / steps)
     finally:
         env.close()
-    return cycle, turned / (2 * steps), dropped
+    if not ensemble:
+        return cycle, float(np.mean(per_start)), dropped
+    return cycle, float(np.mean(per_start) - spread * np.std(per_start)), dropped
 
 
 def in_task(args: tuple[str, Cycle, int]) -> tuple[Cycle, float, float, float]:
@@ -148,7 +161,7 @@ def in_task(args: tuple[str, Cycle, int]) -> tuple[Cycle, float, float, float]:
 
     ``kind``: ``"tilt"`` (all four tilts from an x cycle), ``"tilt_y"`` (the y tilts from a y
     cycle), ``"start"`` (the current tilts with this start cycle) or ``"twist"``."""
-    kind, cycle, tasks = args
+    kind, cycle, tasks, ensemble = args
     import gymnasium as gym
 
     from dexgrip.hierarchy import OptionSet
@@ -162,7 +175,8 @@ def in_task(args: tuple[str, Cycle, int]) -> tuple[Cycle, float, float, float]:
     else:
         gaits = (scripted.tilt_scripts if kind == "tilt" else scripted.twist_scripts)(cycle)
     scripted.SCRIPTS.update(gaits)  # this worker's gaits; the others stay
-    env = gym.make("dexgrip/Orient-v0", options=OptionSet.hand_coded())  # 50-action limit
+    world = {"randomize": True, "sensors": "realistic"} if ensemble else {}
+    env = gym.make("dexgrip/Orient-v0", options=OptionSet.hand_coded(), **world)  # 50 actions
     try:
         res = evaluate_orient(env, QuadrantRulePolicy(), tasks, seed=1000)
     finally:
@@ -180,6 +194,8 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--axis", choices=("x", "y"), default="x", help="tilt: which tilts")
+    parser.add_argument("--ensemble", type=int, default=0, help="randomised grippers (0: none)")
+    parser.add_argument("--spread", type=float, default=1.0, help="std devs off the mean")
     args = parser.parse_args()
     kind = "tilt_y" if args.kind == "tilt" and args.axis == "y" else args.kind
     skill = {"tilt": "rotate_x_neg", "tilt_y": "rotate_y_neg", "twist": "rotate_left"}
@@ -191,14 +207,17 @@ def main() -> None:
     picks = rng.permutation(len(pool_of))[: args.screen]
     candidates = [pool_of[i] for i in picks]
     with Pool(args.workers) as pool:
-        screener = screen_start if kind == "start" else screen
-        screened = pool.map(screener, [(skill, c) for c in candidates], chunksize=16)
+        if kind == "start":
+            screened = pool.map(screen_start, [(skill, c) for c in candidates], chunksize=16)
+        else:
+            jobs = [(skill, c, args.ensemble, args.spread) for c in candidates]
+            screened = pool.map(screen, jobs, chunksize=16)
         kept = sorted((r for r in screened if not r[2]), key=lambda r: -r[1])
         alone = "2 x 8 actions" if kind == "start" else "2 x 48 actions"
         print(f"stage 1: {len(kept)} of {len(candidates)} kept the ball ({skill}, {alone})")
         finalists = [c for c, _, _ in kept[: args.finalists]]
         speed = {c: v for c, v, _ in kept}
-        results = pool.map(in_task, [(kind, c, args.tasks) for c in finalists])
+        results = pool.map(in_task, [(kind, c, args.tasks, args.ensemble) for c in finalists])
     print(f"{'deg/act':>7} {'success':>7} {'drops':>6} {'median LL':>9}  cycle")
     for cycle, success, drops, median in sorted(results, key=lambda r: (-r[1], r[2], r[3])):
         print(f"{speed[cycle]:>7.2f} {success:>7.1%} {drops:>6.3f} {median:>9.1f}  {cycle}")

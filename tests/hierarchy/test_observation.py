@@ -76,6 +76,24 @@ def test_success_needs_ball_held() -> None:
     assert OBS.within_tolerances(75.1, 29.9) and not OBS.within_tolerances(74.9, 0.0)
 
 
+def test_the_goal_band_widens_only_while_the_ball_stays_held() -> None:
+    on_seat = OBS.observe(0.075, (0, 0, 0))  # top_ok, but lying on the seat
+    lifted = OBS.observe(0.09, (math.radians(14), 0, 0), previous=on_seat)
+    assert not OBS.success(lifted)  # 14 deg: outside the 10 deg entry band
+    held = OBS.observe(0.09, (0, 0, 0))
+    assert OBS.success(OBS.observe(0.09, (math.radians(14), 0, 0), previous=held))
+
+
+def test_top_ok_is_entered_margin_deep_in_both_bands() -> None:
+    turned = OBS.observe(0.09, (0, 0, math.radians(60)))
+    assert turned.orientation in ("top_ccw", "top_cw")
+    # a twist brings the heading in but tilts the target out to 14.5 deg: not yet the goal
+    tilted = OBS.observe(0.09, (math.radians(14.5), 0, 0), previous=turned)
+    assert tilted.orientation.startswith("q") and not OBS.success(tilted)
+    deep = OBS.observe(0.09, (math.radians(9.5), 0, 0), previous=turned)
+    assert deep.orientation == "top_ok" and OBS.success(deep)
+
+
 def test_held_ball_goes_down_only_below_the_height_margin() -> None:
     obs = HighLevelObserver(height_margin=0.003)
     held = obs.observe(0.09, (0, 0, 0))

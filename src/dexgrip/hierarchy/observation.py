@@ -145,18 +145,29 @@ class HighLevelObserver:
             level = "high"
         else:
             level = "medium"
-        was_top = previous is not None and previous.on_top
-        was_ok = previous is not None and previous.orientation == "top_ok"
+        # the bands widen only for a ball that stays held: a success needs the goal entered
+        # margin-deep with the ball in the hand, not kept from a moment it lay on the seat
+        kept = previous is not None and previous.held and level != "down"
+        was_top = kept and previous.on_top
+        was_ok = kept and previous.orientation == "top_ok"
         top_band = self.top_tolerance if was_top else self.top_tolerance - self.margin
         ok_band = self.heading_tolerance if was_ok else self.heading_tolerance - self.margin
-        if elevation >= 90.0 - top_band:
-            if abs(heading_error) <= ok_band:
+        # the goal is entered only margin-deep in both bands: a twist from top_cw that tilts
+        # the target out to the tolerance must not arrive at top_ok on the wide band
+        goal_deep = was_ok or elevation >= 90.0 - (self.top_tolerance - self.margin)
+        heading_ok = abs(heading_error) <= ok_band
+        if elevation >= 90.0 - top_band and not (heading_ok and not goal_deep):
+            if heading_ok:
                 orientation = "top_ok"
             else:
                 orientation = "top_ccw" if heading_error > 0 else "top_cw"
         else:
             quadrant = _quadrant(azimuth)
-            if self.quadrant_margin > 0 and previous is not None and not previous.on_top:
+            if (
+                self.quadrant_margin > 0
+                and previous is not None
+                and previous.orientation.startswith("q")
+            ):
                 kept = int(previous.orientation[1])
                 centre = 90.0 * (kept % 4)  # the azimuth quadrant ``kept`` faces
                 if abs(_wrap(azimuth - centre)) < 45.0 + self.quadrant_margin:
