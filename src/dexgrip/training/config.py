@@ -25,7 +25,7 @@ A config file has three tables; every key is optional (defaults below)::
     [randomize]               # the second evaluation, on grippers that are not the model
     evaluate = true           # evaluate the greedy policy on randomised grippers too
     sensors = "realistic"     # sensor profile of that evaluation (dexgrip.backends.sensors)
-    episodes = 200            # starts of that evaluation
+    episodes = 200            # starts of that evaluation (at most orient.eval_episodes)
     ball_mass = [0.08, 0.13]  # any dexgrip.backends.PhysicsRanges field overrides its range
 
 Layers, later ones win: the defaults, the ``--quick`` preset, the ``--config`` file, flags
@@ -146,7 +146,10 @@ class PipelineConfig:
 
     @property
     def randomized_episodes(self) -> int:
-        return int({**RANDOMIZE_DEFAULTS, **self.randomize}["episodes"])
+        """Starts of the randomised evaluation: ``randomize.episodes``, at most as many as the
+        nominal evaluation's."""
+        wanted = int({**RANDOMIZE_DEFAULTS, **self.randomize}["episodes"])
+        return min(wanted, self.orient.eval_episodes)
 
     @property
     def evaluation_sensors(self) -> str:
