@@ -27,10 +27,12 @@
       <freejoint name="ball_free"/>
       <!-- shell 38 g (2/3 m r^2) + 62 g of electronics near the centre: 5.3e-5 kg m^2 -->
       <inertial pos="0 0 0" mass="0.1" diaginertia="5.3e-5 5.3e-5 5.3e-5"/>
-      <geom name="ball_visual" type="sphere" size="0.0398" material="ball"/>
+      <!-- visual geoms stay inside the smallest drawn radius (39.5 mm): the IR ray, which sees
+           every geom, must read the collision sphere whatever the orientation -->
+      <geom name="ball_visual" type="sphere" size="0.039" material="ball"/>
       <geom name="ball_collision" class="ball_collision"/>
-      <geom name="logo_visual" type="cylinder" size="0.012 0.0012" pos="0 0 0.0392" material="logo"/>
-      <geom name="heading_visual" type="cylinder" size="0.005 0.0012" pos="0.0392 0 0" zaxis="1 0 0"
+      <geom name="logo_visual" type="cylinder" size="0.012 0.0006" pos="0 0 0.0386" material="logo"/>
+      <geom name="heading_visual" type="cylinder" size="0.005 0.0006" pos="0.0386 0 0" zaxis="1 0 0"
             material="heading"/>
       <site name="imu" pos="0 0 0" size="0.005" group="4"/>
       <site name="logo" pos="0 0 0.04" size="0.003" group="4"/>

@@ -180,20 +180,44 @@ def test_randomisation_needs_a_backend_that_supports_it() -> None:
         PhysicsRanges(ball_mass=(0.2, 0.1))
 
 
-def test_pushes_are_disturbances_without_a_preferred_direction() -> None:
-    sample = PhysicsSample(push_rate=50.0, push_force=0.2, push_duration=0.02)
-    with MujocoBackend(seed=0) as b:
-        b.randomize(sample)
-        b.reset("grasp", seed=0)
-        forces = []
-        for _ in range(30):
-            b.advance()
-            forces.append(b._push.copy())
-        forces = np.array(forces)
-        np.testing.assert_allclose(np.linalg.norm(forces, axis=1), 0.2)
-        assert np.linalg.norm(forces.mean(axis=0)) < 0.1  # no net push in any direction
-        assert b.ground_truth().tip_contacts >= 3  # still held
-        assert not b.data.xfrc_applied.any() or b._push_steps > 0
+def test_pushes_move_the_ball_without_a_preferred_direction() -> None:
+    def ball_path(sample: PhysicsSample) -> tuple[np.ndarray, list[np.ndarray]]:
+        with MujocoBackend(seed=0) as b:
+            b.randomize(sample)
+            b.reset("grasp", seed=0)
+            path, pushes = [], []
+            for _ in range(30):
+                b.advance()
+                path.append(b.ground_truth().ball_position)
+                pushes.append(b._push.copy())
+            assert b.ground_truth().tip_contacts >= 3  # still held
+            return np.array(path), pushes
+
+    still, _ = ball_path(PhysicsSample())
+    pushed, forces = ball_path(PhysicsSample(push_rate=50.0, push_force=0.2))
+    assert np.abs(pushed - still).max() > 1e-5  # the pushes moved the held ball (tens of µm)
+    forces = np.array(forces)
+    np.testing.assert_allclose(np.linalg.norm(forces, axis=1), 0.2)
+    assert np.linalg.norm(forces.mean(axis=0)) < 0.1  # no net push in any direction
+
+
+def test_a_slow_imu_still_delivers_new_samples() -> None:
+    for rate in (2.0, 5.0, 50.0):
+        with MujocoBackend(sensors=SensorProfile(imu_rate=rate), seed=0) as b:
+            b.reset("grasp", seed=0)
+            times = [b.advance().imu_time for _ in range(10)]
+            assert times[-1] > 2.0 - 1.0 / rate - 1e-6  # ten 0.2 s periods: 2 s
+            gaps = np.diff(sorted(set(times)))
+            np.testing.assert_allclose(gaps, max(1.0 / rate, 0.2), atol=1e-6)
+
+
+def test_ir_height_does_not_depend_on_the_ball_orientation() -> None:
+    with MujocoBackend() as b:
+        heights = {
+            b.reset("rest", ball_quat=q).ball_height
+            for q in ([1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0.7071, 0, 0.7071, 0])
+        }
+        assert max(heights) - min(heights) < 1e-9  # the visual logo never meets the ray
 
 
 def test_noisy_ir_does_not_turn_a_held_lift_into_a_drop() -> None:
@@ -217,9 +241,10 @@ def test_declared_success_is_true_success_under_realistic_sensors() -> None:
     declared = truly = 0
     for episode in range(8):
         obs, info = env.reset(seed=episode)
-        done = False
-        while not done:
+        done, actions = False, 0
+        while not done and actions < 50:
             obs, _, done, _, info = env.step(policy.act(obs))
+            actions += 1
         declared += int(info["success"])
         truly += int(bool(info["success"] and true_success(env)))
     assert declared >= 7 and truly == declared

@@ -207,6 +207,7 @@ class MujocoBackend(Backend):
         self._step = 0
         self.data.xfrc_applied[self._ball_body] = 0.0
         self._push_steps = 0
+        self._to_sample = self._imu_steps() if self._sensors.sample_interval else 0
         sd = self.data.sensordata
         self._sensors.begin(
             self._rng,
@@ -224,32 +225,32 @@ class MujocoBackend(Backend):
         return clipped.copy()
 
     def advance(self) -> GripperState:
-        chunk = self._imu_steps()
-        if chunk >= self.substeps and self.physics.push_rate == 0:
+        if self._sensors.sample_interval == 0 and self.physics.push_rate == 0:
             mujoco.mj_step(self.model, self.data, nstep=self.substeps)
         else:
-            self._advance_in_chunks(max(1, min(chunk, self.substeps)))
+            self._advance_in_pieces()
         self._step += 1
         return self.read()
 
     def _imu_steps(self) -> int:
-        """Physics steps between two IMU samples (``substeps`` or more: one per read)."""
-        interval = self._sensors.sample_interval
-        if interval == 0:
-            return self.substeps
-        return max(1, round(interval / self.model.opt.timestep))
+        """Physics steps between two IMU samples."""
+        return max(1, round(self._sensors.sample_interval / self.model.opt.timestep))
 
-    def _advance_in_chunks(self, chunk: int) -> None:
-        """One control period, sampling the IMU every ``chunk`` steps and applying pushes."""
+    def _advance_in_pieces(self) -> None:
+        """One control period in pieces: the IMU samples on its own clock (which runs on
+        across periods) and a push starts at a random step."""
         push_at = self._draw_push_start()
+        sampling = self._sensors.sample_interval > 0
         sd = self.data.sensordata
         step = 0
         while step < self.substeps:
-            n = min(chunk - step % chunk, self.substeps - step)
-            if push_at is not None and step <= push_at < step + n:
-                n = max(push_at - step, 0) or n
-                if step == push_at:
-                    self._start_push()
+            n = self.substeps - step
+            if sampling:
+                n = min(n, self._to_sample)
+            if push_at is not None and step < push_at:
+                n = min(n, push_at - step)
+            elif push_at == step:
+                self._start_push()
             if self._push_steps > 0:
                 n = min(n, self._push_steps)
                 self.data.xfrc_applied[self._ball_body, :3] = self._push
@@ -257,13 +258,16 @@ class MujocoBackend(Backend):
             mujoco.mj_step(self.model, self.data, nstep=n)
             self.data.xfrc_applied[self._ball_body, :3] = 0.0
             step += n
-            if self._sensors.sample_interval and step % chunk == 0:
-                self._sensors.record_imu(
-                    float(self.data.time),
-                    sd[self._imu_quat],
-                    sd[self._imu_gyro],
-                    sd[self._imu_accel],
-                )
+            if sampling:
+                self._to_sample -= n
+                if self._to_sample == 0:
+                    self._to_sample = self._imu_steps()
+                    self._sensors.record_imu(
+                        float(self.data.time),
+                        sd[self._imu_quat],
+                        sd[self._imu_gyro],
+                        sd[self._imu_accel],
+                    )
 
     def _start_push(self) -> None:
         """A push of ``push_force`` N in a uniformly random direction for ``push_duration`` s."""

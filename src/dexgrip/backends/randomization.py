@@ -67,9 +67,14 @@ class PhysicsRanges:
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
-            if isinstance(value, (tuple, list)):
-                if len(value) != 2 or not all(_finite(v) for v in value):
-                    raise ValueError(f"PhysicsRanges.{f.name}={value!r} must be (low, high)")
+            if isinstance(f.default, tuple):
+                if not (isinstance(value, (tuple, list)) and len(value) == 2):
+                    raise ValueError(
+                        f"PhysicsRanges.{f.name}={value!r} must be a range (low, high), "
+                        f"like {list(f.default)}"
+                    )
+                if not all(_finite(v) for v in value):
+                    raise ValueError(f"PhysicsRanges.{f.name}={value!r}: finite numbers only")
                 low, high = float(value[0]), float(value[1])
                 if not 0 <= low <= high:
                     raise ValueError(
@@ -79,7 +84,10 @@ class PhysicsRanges:
                     raise ValueError(f"PhysicsRanges.{f.name} low end must be > 0, got {low}")
                 object.__setattr__(self, f.name, (low, high))
             elif not (_finite(value) and value >= 0):
-                raise ValueError(f"PhysicsRanges.{f.name}={value!r} must be a finite number >= 0")
+                raise ValueError(
+                    f"PhysicsRanges.{f.name}={value!r} must be one finite number >= 0, "
+                    f"like {f.default}"
+                )
 
     def sample(self, rng: np.random.Generator) -> PhysicsSample:
         """One draw of every quantity (per-actor quantities per actor)."""

@@ -65,7 +65,8 @@ class SensorProfile:
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+            number = isinstance(value, (int, float)) and not isinstance(value, bool)
+            if not (number and math.isfinite(value) and value >= 0):
                 raise ValueError(f"SensorProfile.{f.name}={value!r} must be a finite number >= 0")
         if self.imu_dropout >= 1.0:
             raise ValueError(f"SensorProfile.imu_dropout={self.imu_dropout} must be < 1")
@@ -94,7 +95,7 @@ class SensorProfile:
         if unknown:
             names = sorted(f.name for f in fields(cls))
             raise ValueError(f"unknown sensor profile keys {sorted(unknown)}; known: {names}")
-        return cls(**{k: float(v) for k, v in data.items()})
+        return cls(**data)
 
 
 #: The named profiles (``docs/model.md`` gives each value's source).

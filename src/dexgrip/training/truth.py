@@ -25,6 +25,8 @@ def true_success(env: Any) -> bool | None:
     if observer is None or not getattr(backend, "supports_ground_truth", False):
         return None
     truth = backend.ground_truth()
-    held = not truth.touching_floor  # in the hand: neither on the seat nor on the floor
+    # in the hand: touched by a tip, on neither the seat nor the floor (a tip alone can carry
+    # it while the links touch it too)
+    held = truth.tip_contacts >= 1 and not truth.touching_floor
     elevation, _, heading_error = observer.angles(quat_to_matrix(truth.ball_quat))
     return held and observer.within_tolerances(elevation, heading_error)

@@ -480,8 +480,10 @@ def _recover(key: str, ctl: SimulatedController, be: CanBackend, tx: Switch, rx:
     if key in ("internal", "reboot"):  # the PC has heard the new boot id before it resets
         with be._cond:
             be._cond.wait_for(
-                lambda: be._ctrl_heartbeat is not None
-                and int(be._ctrl_heartbeat["BootId"]) == ctl.boot_id,
+                lambda: (
+                    be._ctrl_heartbeat is not None
+                    and int(be._ctrl_heartbeat["BootId"]) == ctl.boot_id
+                ),
                 timeout=1.0,
             )
     elif key == "encoder":
