@@ -326,6 +326,13 @@ def test_nan_timeouts_are_refused(name: str) -> None:
         CanBackend("virtual", unique_channel(), **{name: math.nan})
 
 
+@pytest.mark.parametrize("timeout", [math.nan, 0.0, -1.0, math.inf])
+def test_a_stop_release_refuses_a_timeout_that_never_ends(timeout: float) -> None:
+    with sim_rig(backend=FAST) as (_, be):
+        with pytest.raises(ValueError, match="timeout must be a finite number of seconds > 0"):
+            be.reset_emergency_stop(timeout=timeout)
+
+
 def test_lost_feedback_frames_are_named_as_feedback() -> None:
     tx = Switch()
     with sim_rig(controller={"tx_filter": tx}, backend=FAST) as (_, be):

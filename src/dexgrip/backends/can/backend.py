@@ -761,6 +761,8 @@ class CanBackend(Backend):
         :class:`HardwareError`; once the controller has left ESTOP it clears the PC's latch.
         The backend is then configured but not active: call :meth:`reset` or :meth:`activate`.
         """
+        if not (isinstance(timeout, (int, float)) and math.isfinite(timeout) and timeout > 0):
+            raise ValueError(f"timeout must be a finite number of seconds > 0, got {timeout!r}")
         self._check_open()
         called = self._clock()
         with self._cond:  # decide on a status sent after this call, not an older one
