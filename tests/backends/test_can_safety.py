@@ -74,8 +74,12 @@ def test_safety_machine_refuses_transitions_outside_its_table() -> None:
     m.to(Safety.ACTIVE)
     m.to(Safety.ESTOP, "stop", EStopSource.OPERATOR)
     assert m.heartbeat_state == PcState.HOLD  # not the PC's own stop
-    with pytest.raises(RuntimeError, match="ESTOP -> ACTIVE"):
-        m.to(Safety.ACTIVE)  # a stop is released only to CONFIGURED
+    with pytest.raises(HardwareError, match="emergency stop latched"):
+        m.to(Safety.ACTIVE)  # a stop is left only through release(), to CONFIGURED
+    with pytest.raises(RuntimeError, match="HOLD -> HOLD|CLOSED -> ACTIVE"):
+        closed = SafetyMachine()
+        closed.to(Safety.CLOSED)
+        closed.to(Safety.ACTIVE)
     m.to(Safety.ESTOP, "again", EStopSource.PC)
     assert m.reason == "stop" and m.stop_source == EStopSource.OPERATOR  # the first stays
     assert all(Safety.CLOSED in TRANSITIONS[s] for s in Safety if s is not Safety.CLOSED)
@@ -331,6 +335,19 @@ def test_a_stop_release_refuses_a_timeout_that_never_ends(timeout: float) -> Non
     with sim_rig(backend=FAST) as (_, be):
         with pytest.raises(ValueError, match="timeout must be a finite number of seconds > 0"):
             be.reset_emergency_stop(timeout=timeout)
+
+
+def test_a_latched_stop_is_left_only_through_its_release() -> None:
+    machine = SafetyMachine()
+    machine.to(Safety.ACTIVE)
+    machine.to(Safety.ESTOP, "operator", EStopSource.OPERATOR)
+    for new in (Safety.CONFIGURED, Safety.ACTIVE, Safety.HOLD):
+        with pytest.raises(HardwareError, match="emergency stop latched"):
+            machine.to(new)  # the race of issue 21: a check, then a stop, then this call
+    assert machine.hold("an error") is None and machine.state is Safety.ESTOP
+    assert machine.stop_source is EStopSource.OPERATOR
+    machine.release()
+    assert machine.state is Safety.CONFIGURED and machine.stop_source is EStopSource.NONE
 
 
 def test_lost_feedback_frames_are_named_as_feedback() -> None:

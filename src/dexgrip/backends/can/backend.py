@@ -64,7 +64,7 @@ from dexgrip.backends.can.protocol import (
     counter_next,
     rolling_next,
 )
-from dexgrip.backends.can.safety import Safety, SafetyMachine
+from dexgrip.backends.can.safety import Safety, SafetyMachine, StopLatched
 from dexgrip.constants import ACTOR_NAMES, ACTORS_PER_FINGER, N_ACTORS, N_FINGERS
 
 log = logging.getLogger(__name__)
@@ -396,7 +396,10 @@ class CanBackend(Backend):
         reset_emergency_stop() leave them).
         """
         if self.safety.state is Safety.ACTIVE:
-            self.safety.to(Safety.CONFIGURED)
+            try:
+                self.safety.to(Safety.CONFIGURED)
+            except StopLatched:  # a stop latched meanwhile is stronger than IDLE
+                return
             try:
                 self._send_command(mode=Mode.IDLE, hold_on_error=False)
             except HardwareError as exc:
@@ -780,7 +783,7 @@ class CanBackend(Backend):
         source = ctrl_source if ctrl_stopped else self.safety.stop_source
         if not ctrl_stopped:  # the controller already left ESTOP (a local reset)
             with self._hb_lock:
-                self.safety.to(Safety.CONFIGURED)
+                self.safety.release()
             return
         if source is not EStopSource.PC:
             raise HardwareError(
@@ -820,7 +823,7 @@ class CanBackend(Backend):
                         f"{self._describe_status()})"
                     )
             with self._hb_lock:
-                self.safety.to(Safety.CONFIGURED)
+                self.safety.release()
         finally:
             with self._hb_lock:
                 self._releasing = False
@@ -900,10 +903,9 @@ class CanBackend(Backend):
     def _enter_hold(self, why: str) -> None:
         """Safe hold after an error: ask the controller to hold, refuse commands until
         activate() or reset(). A latched stop or a closed backend stays as it is."""
-        state = self.safety.state
-        if state in (Safety.ESTOP, Safety.CLOSED):
+        state = self.safety.hold(why)
+        if state is None:  # a latched stop or a closed backend stays as it is
             return
-        self.safety.to(Safety.HOLD, why)
         self.stats["holds"] += 1
         if state is Safety.ACTIVE and self.bus is not None:
             try:

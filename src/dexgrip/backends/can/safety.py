@@ -15,6 +15,7 @@ import enum
 import threading
 from dataclasses import dataclass
 
+from dexgrip.backends.base import HardwareError
 from dexgrip.backends.can.protocol import EStopSource, PcState
 
 
@@ -33,9 +34,13 @@ TRANSITIONS: dict[Safety, frozenset[Safety]] = {
     Safety.CONFIGURED: frozenset({Safety.ACTIVE, Safety.HOLD, Safety.ESTOP, Safety.CLOSED}),
     Safety.ACTIVE: frozenset({Safety.CONFIGURED, Safety.HOLD, Safety.ESTOP, Safety.CLOSED}),
     Safety.HOLD: frozenset({Safety.CONFIGURED, Safety.ACTIVE, Safety.ESTOP, Safety.CLOSED}),
-    Safety.ESTOP: frozenset({Safety.CONFIGURED, Safety.CLOSED}),
+    Safety.ESTOP: frozenset({Safety.CLOSED}),  # leaving a stop: only release()
     Safety.CLOSED: frozenset(),
 }
+
+
+class StopLatched(HardwareError):
+    """An emergency stop is latched: nothing but its release or ``close()`` may happen."""
 
 
 class SafetyMachine:
@@ -61,11 +66,37 @@ class SafetyMachine:
                 if new is Safety.HOLD and reason is not None:
                     self.reason = reason
                 return old
+            if old is Safety.ESTOP and new is not Safety.CLOSED:
+                # the receive thread latched a stop between the caller's check and this call
+                raise StopLatched(
+                    f"emergency stop latched ({self.reason}); release it with "
+                    "reset_emergency_stop() before anything else"
+                )
             if new not in TRANSITIONS[old]:
                 raise RuntimeError(f"safety: {old.name} -> {new.name} is not allowed")
             self.state = new
             self.reason = reason
             self.stop_source = source if new is Safety.ESTOP else EStopSource.NONE
+            return old
+
+    def release(self) -> None:
+        """Leave a latched stop for CONFIGURED (only ``reset_emergency_stop`` calls this)."""
+        with self._lock:
+            if self.state is Safety.ESTOP:
+                self.state = Safety.CONFIGURED
+                self.reason = None
+                self.stop_source = EStopSource.NONE
+
+    def hold(self, reason: str) -> Safety | None:
+        """Enter HOLD unless a stop is latched or the backend is closed, atomically; returns
+        the old state, or None when it stayed in ESTOP or CLOSED."""
+        with self._lock:
+            old = self.state
+            if old in (Safety.ESTOP, Safety.CLOSED):
+                return None
+            self.state = Safety.HOLD
+            self.reason = reason
+            self.stop_source = EStopSource.NONE
             return old
 
     @property
