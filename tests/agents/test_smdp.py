@@ -100,6 +100,31 @@ def test_dyna_file_round_trip(tmp_path: Path) -> None:
         np.testing.assert_allclose(loaded.q_values(s), agent.q_values(s), atol=1e-5)
 
 
+def test_a_dyna_file_keeps_an_unconverged_plan(tmp_path: Path) -> None:
+    """With one sweep per step the plans are far from converged; a loaded agent must act
+    exactly as the one that was saved (its plan rebuilt from q_init did not)."""
+    env = Corridor()
+    agent = SMDPDynaQ(
+        env.observation_space,
+        env.action_space,
+        alpha=0.5,
+        gamma=0.9,
+        epsilon=0.1,
+        seed=2,
+        sweeps=1,
+    )
+    for i in range(4):
+        run_episode(agent, env, seed=2 if i == 0 else None)
+    loaded = load_agent(
+        agent.save(tmp_path / "hl.npz"),
+        observation_space=env.observation_space,
+        action_space=env.action_space,
+    )
+    for s in range(env.observation_space.n):
+        np.testing.assert_array_equal(loaded.greedy_values(s), agent.greedy_values(s))
+        np.testing.assert_array_equal(loaded.q_values(s), agent.q_values(s))
+
+
 def test_bad_masks_and_settings() -> None:
     space = gym.spaces.Discrete(3)
     agent = SMDPQLearning(space, space, alpha=0.5, gamma=0.9, epsilon=0.1, seed=0)

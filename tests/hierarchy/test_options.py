@@ -31,9 +31,9 @@ def test_hand_coded_set_is_in_paper_order_with_cycle_aligned_stops() -> None:
     assert [o.skill for o in options] == list(dexgrip.SKILLS)
     lift, x_pos, right = options[0], options[1], options[5]
     assert lift.min_steps == len(SCRIPTS["lift"].prefix) and lift.quantum == 1
-    assert x_pos.quantum == 4 and x_pos.max_steps == 40
-    assert right.quantum == 6 and right.max_steps == 36  # largest whole number of cycles <= 40
-    assert not x_pos.may_stop(3) and x_pos.may_stop(4)
+    assert x_pos.quantum == 6 and x_pos.max_steps == 36  # largest whole number of cycles <= 40
+    assert right.quantum == 6 and right.max_steps == 36
+    assert not x_pos.may_stop(5) and x_pos.may_stop(6)
 
 
 def test_tilt_start_cycle_is_mirrored_and_stops_stay_cycle_aligned(
@@ -41,8 +41,9 @@ def test_tilt_start_cycle_is_mirrored_and_stops_stay_cycle_aligned(
 ) -> None:
     from dexgrip.envs import scripted
 
+    four = ((6, 4), (1, 3), (5, 6), (2, 5))  # a 4-action tilt cycle (the gaits' earlier one)
     start = ((6, 4), (1, 6), (5, 3), (2, 5))
-    gaits = scripted.tilt_scripts(SCRIPTS["rotate_x_neg"].cycle, start=start)
+    gaits = scripted.tilt_scripts(four, start=start)
     assert gaits["rotate_x_neg"].prefix == start
     assert gaits["rotate_y_neg"].prefix == ((4, 6), (6, 1), (3, 5), (5, 2))  # roles swapped
     assert gaits["rotate_x_pos"].prefix == ((6, 4), (2, 6), (5, 3), (1, 5))  # mirror image
@@ -50,13 +51,13 @@ def test_tilt_start_cycle_is_mirrored_and_stops_stay_cycle_aligned(
     option = hand_coded_option("rotate_x_neg")
     assert (option.min_steps, option.quantum, option.max_steps) == (4, 4, 40)
     assert option.may_stop(4) and not option.may_stop(6) and option.may_stop(8)
-    odd = scripted.Script(((6, 4), (5, 3)), SCRIPTS["rotate_x_neg"].cycle)
+    odd = scripted.Script(((6, 4), (5, 3)), four)
     monkeypatch.setitem(scripted.SCRIPTS, "rotate_x_neg", odd)
     with pytest.raises(ValueError, match=r"prefix \(2 actions\) is not a whole number"):
         hand_coded_option("rotate_x_neg")
     assert hand_coded_option("rotate_x_neg", quantum=2).quantum == 2  # the caller's choice
     with pytest.raises(ValueError, match="not closed: pair 2"):
-        scripted.tilt_scripts(SCRIPTS["rotate_x_neg"].cycle, start=((6, 4), (5, 4)))
+        scripted.tilt_scripts(four, start=((6, 4), (5, 4)))
 
 
 def test_round_trip_of_a_mixed_folder(tmp_path: Path, make_agent_options) -> None:

@@ -82,16 +82,19 @@ def test_a_slower_skill_is_replaced_by_its_gait() -> None:
     assert not trial.kept_learned and chosen[i].source == "hand_coded"
 
 
-def test_rule_policy_over_the_gaits_needs_about_60_low_level_actions() -> None:
-    """The headline's floor (docs/results.md): the first gaits needed 95-101 here."""
+def test_rule_policy_over_the_gaits_meets_the_headline_targets() -> None:
+    """The headline's floor on 20 starts: no failure, no drop, medians near the targets (<= 60
+    low-level and <= 12 high-level actions on the 1000 starts of the pipeline's evaluation;
+    these 20 starts give 61.5 and 8 with today's gaits, 200 starts 58 and 7, the first gaits
+    needed 95-101 low-level actions here)."""
     import gymnasium as gym
 
     env = gym.make("dexgrip/Orient-v0")
     res = evaluate_orient(env, QuadrantRulePolicy(), 20, seed=21)
     env.close()
     assert res.success.all() and res.drops.sum() == 0
-    assert np.median(res.low_level_actions) <= 75
-    assert np.median(res.high_level_actions) <= 6
+    assert np.median(res.low_level_actions) <= 65
+    assert np.median(res.high_level_actions) <= 12
 
 
 def test_a_learned_option_must_do_better_not_just_as_well() -> None:

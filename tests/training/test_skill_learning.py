@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from dexgrip.agents import ExponentialDecay, QLambda, TabularAgent, load_agent
-from dexgrip.envs.scripted import HandCodedSkill
+from dexgrip.envs.scripted import SCRIPTS, HandCodedSkill
 from dexgrip.training.skills import (
     RandomPolicy,
     SkillTrainingConfig,
@@ -282,7 +282,9 @@ def test_chain_options_can_end_back_at_the_grasp_levels() -> None:
         gaits, 1, seed=0, options_per_episode=3, option_steps=(4, 40), end_at_grasp=True
     )
     assert c.options == 3 and c.drops == 0
-    assert c.actions % 4 == 0 and c.actions <= 3 * 8  # whole gait cycles (4 or 8 actions)
+    cycle = len(SCRIPTS["rotate_x_pos"].cycle)
+    assert cycle == len(SCRIPTS["rotate_right"].cycle)  # both gaits: 6-action cycles
+    assert c.actions % cycle == 0 and c.actions <= 3 * 2 * cycle  # whole gait cycles
     only_x = evaluate_chain(
         {"rotate_x_pos": HandCodedSkill("rotate_x_pos")},
         1,
@@ -291,6 +293,6 @@ def test_chain_options_can_end_back_at_the_grasp_levels() -> None:
         option_steps=(4, 40),
         end_at_grasp=True,
     )
-    assert only_x.actions == 12 and only_x.progress_per_action["rotate_x_pos"] > 1.0
+    assert only_x.actions == 3 * cycle and only_x.progress_per_action["rotate_x_pos"] > 1.0
     with pytest.raises(ValueError, match="rotation"):
         evaluate_chain({"lift": HandCodedSkill("lift")}, 1, seed=0)

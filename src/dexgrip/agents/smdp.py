@@ -361,10 +361,15 @@ class SMDPDynaQ(SMDPQLearning):
             "model_discount": self._discount,
             "model_reward": self._reward,
             "model_allowed": self._allowed,
+            # the plans too: value iteration warm-starts from them with at most ``sweeps``
+            # sweeps, so a plan rebuilt from q_init can break ties otherwise
+            "plan_optimistic": self._planned,
+            "plan_exploit": self._exploit,
         }
 
     def _load_arrays(self, arrays: dict[str, np.ndarray]) -> None:
         model = {k: arrays.pop(k) for k in list(arrays) if k.startswith("model_")}
+        plans = {k: arrays.pop(k) for k in list(arrays) if k.startswith("plan_")}
         super()._load_arrays(arrays)
         shapes = {
             "model_count": self._count.shape,
@@ -379,6 +384,13 @@ class SMDPDynaQ(SMDPQLearning):
         self._discount = model["model_discount"].astype(np.float64)
         self._reward = model["model_reward"].astype(np.float64)
         self._allowed = model["model_allowed"].astype(bool)
-        self._planned = np.full(self._reward.shape, self.q_init, dtype=np.float64)
-        self._exploit = np.full(self._reward.shape, self.q_init, dtype=np.float64)
-        self._plan()
+        if set(plans) == {"plan_optimistic", "plan_exploit"}:
+            for key, plan in plans.items():
+                if plan.shape != self._reward.shape or not np.isfinite(plan).all():
+                    raise ValueError(f"expected finite array {key!r} of shape {self._reward.shape}")
+            self._planned = plans["plan_optimistic"].astype(np.float64)
+            self._exploit = plans["plan_exploit"].astype(np.float64)
+        else:  # a file from before the plans were saved: plan afresh
+            self._planned = np.full(self._reward.shape, self.q_init, dtype=np.float64)
+            self._exploit = np.full(self._reward.shape, self.q_init, dtype=np.float64)
+            self._plan()

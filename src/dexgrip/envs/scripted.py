@@ -9,26 +9,27 @@ paper's "hand-coded initial policies" of its future work. Degrees per action are
 | skill | lateral modes | prefix | cycle |
 | --- | --- | --- | --- |
 | `lift` | twist, twist | bend x4, forward x3, stretch | pause |
-| `rotate_x_pos` | shift, twist | - | (6,4) (2,3) (5,6) (1,5) |
-| `rotate_y_pos` | twist, shift | - | (4,6) (3,2) (6,5) (5,1) |
-| `rotate_x_neg` | shift, twist | - | (6,4) (1,3) (5,6) (2,5) |
-| `rotate_y_neg` | twist, shift | - | (4,6) (3,1) (6,5) (5,2) |
+| `rotate_x_pos` | shift, twist | - | (6,7) (2,4) (5,3) (1,6) (1,5) (2,7) |
+| `rotate_y_pos` | twist, shift | - | (7,6) (4,2) (3,5) (6,1) (5,1) (7,2) |
+| `rotate_x_neg` | shift, twist | - | (6,7) (1,4) (5,3) (2,6) (2,5) (1,7) |
+| `rotate_y_neg` | twist, shift | - | (7,6) (4,1) (3,5) (6,2) (5,2) (7,1) |
 | `rotate_right` | twist, twist | - | (6,2) (1,6) (7,1) (7,1) (5,5) (2,2) |
 | `rotate_left` | twist, twist | - | (6,1) (2,6) (7,2) (7,2) (5,5) (1,1) |
 | `lower` | twist, twist | bend, backward, bend, backward x2, stretch x4 | pause |
 
-The x/y cycles stretch the rolling pair (its tips slide out from under the ball) while the
-holding pair swings back, shift the free pair sideways while the holding pair swings forward
-again, bend it back under the ball while the holding pair stretches, then shift it back, so it
-carries the ball, while the holding pair bends again: each cycle rolls the ball about the
-rolling pair's axis. The z cycles stretch pair 1 while pair 2 twists one level, turn pair 1
+The x/y cycles stretch the rolling pair (its tips slide out from under the ball), shift it
+sideways while the holding pair swings back, bend it back under the ball while the holding
+pair swings forward, then shift it back in two strokes, so it carries the ball, while the
+holding pair stretches and bends again: each cycle rolls the ball about the rolling pair's
+axis. They were chosen over an ensemble of randomised grippers (``docs/skills.md``).
+
+The z cycles stretch pair 1 while pair 2 twists one level, turn pair 1
 back while pair 2 stretches, turn pair 2 back two levels, grip with both and twist both one
 level: the last action turns the ball.
 
 Both were chosen by their results inside the high-level task (hand-coded high-level
-policy, 200 random starts, the twists then 600: no drop), not only by degrees per action in
-isolation: faster
-candidates that release one pair while the other carries dropped the ball in 10-50% of tasks.
+policy), not only by degrees per action in isolation: faster candidates that release one pair
+while the other carries dropped the ball in many tasks.
 """
 
 from __future__ import annotations
@@ -100,7 +101,7 @@ def twist_scripts(twist_left: tuple[Pair, ...]) -> dict[str, Script]:
 
 SCRIPTS: dict[str, Script] = {
     "lift": Script(((5, 5),) * 4 + ((3, 3),) * 3 + ((6, 6),), ((7, 7),)),
-    **tilt_scripts(((6, 4), (1, 3), (5, 6), (2, 5))),
+    **tilt_scripts(((6, 7), (1, 4), (5, 3), (2, 6), (2, 5), (1, 7))),
     **twist_scripts(((6, 1), (2, 6), (7, 2), (7, 2), (5, 5), (1, 1))),
     "lower": Script(((5, 5), (4, 4), (5, 5), (4, 4), (4, 4)) + ((6, 6),) * 4, ((7, 7),)),
 }

@@ -77,6 +77,7 @@ __all__ = [
 
 EVAL_SEED_OFFSET = 10_000
 CHECK_SEED_OFFSET = 20_000
+RANDOMIZED_SEED_OFFSET = 30_000  # the agents' generators in the randomised evaluation
 CHECK_COLUMNS = ("episodes_done", "successes", "attempts", "median_low_level_actions")
 ORIENT_COLUMNS = (
     "episode",
@@ -640,21 +641,29 @@ def train_high_level(
 
 def evaluate_randomized(
     folder: RunFolder, cfg: PipelineConfig, options: Any, agent: Any, *, quiet: bool = False
-) -> dict[str, Any] | None:
+) -> tuple[dict[str, Any] | None, float]:
     """The greedy high level on ``randomize.episodes`` randomised grippers with the ``[randomize]``
     sensors; writes ``curves/orient_eval_randomized.csv`` and each episode's drawn gripper
-    (``curves/randomized_physics.jsonl``) and returns the summary (None when switched off)."""
+    (``curves/randomized_physics.jsonl``); returns the summary (None when switched off) and
+    the wall seconds it took."""
     from tqdm.auto import tqdm
 
     from dexgrip.training.hierarchical import evaluate_orient, make_orient_env
 
     if not cfg.randomized_evaluation or cfg.randomized_episodes == 0:
-        return None
+        return None, 0.0
+    # fresh generators from the run's seed: the result depends on the learned tables and the
+    # seed, not on how many draws training and the first evaluation (or a resume) made
+    seed = cfg.seed + RANDOMIZED_SEED_OFFSET
+    options = copy.deepcopy(options)
+    for k, option in enumerate(options):
+        if isinstance(getattr(option.policy, "rng", None), np.random.Generator):
+            option.policy.rng = np.random.default_rng(seed + 1 + k)
+    agent = copy.deepcopy(agent)
+    if isinstance(getattr(agent, "rng", None), np.random.Generator):
+        agent.rng = np.random.default_rng(seed)
     env = make_orient_env(
-        copy.deepcopy(options),
-        cfg.orient,
-        sensors=cfg.evaluation_sensors,
-        randomize=cfg.physics_ranges(),
+        options, cfg.orient, sensors=cfg.evaluation_sensors, randomize=cfg.physics_ranges()
     )
     rows: list[list[Any]] = []
     physics: list[str] = []
@@ -662,8 +671,8 @@ def evaluate_randomized(
     try:
         episodes = range(cfg.randomized_episodes)
         for i in tqdm(episodes, desc="randomized", unit="ep", disable=quiet):
-            seed = cfg.seed + EVAL_SEED_OFFSET if i == 0 else None
-            rows.extend(_rows_of(evaluate_orient(env, copy.deepcopy(agent), 1, seed=seed)))
+            start = cfg.seed + EVAL_SEED_OFFSET if i == 0 else None
+            rows.extend(_rows_of(evaluate_orient(env, agent, 1, seed=start)))
             physics.append(json.dumps(jsonable(env.unwrapped.physics)))
     finally:
         env.close()
@@ -675,8 +684,7 @@ def evaluate_randomized(
         **result.summary(),
         "sensors": cfg.evaluation_sensors,
         "ranges": cfg.physics_ranges().to_dict(),
-        "seconds": time.perf_counter() - t0,
-    }
+    }, time.perf_counter() - t0
 
 
 # --- outputs ---------------------------------------------------------------------------------
@@ -829,15 +837,23 @@ def _run_phases(
     plots: bool,
 ) -> dict[str, Any]:
     """The phases of :func:`run_pipeline` in a checked, locked folder; returns the summary."""
+    from dexgrip.agents import load_agent
+
     control_period = 0.2
     skill_records: dict[str, dict[str, Any]] = {}
     if cfg.skills == "learned":
         skill_records = train_skills_into(folder, cfg, quiet=quiet)
     options = freeze_options(folder, cfg)
     agent, train, evaluation, checks, timing = train_high_level(folder, cfg, options, quiet=quiet)
-    randomized = evaluate_randomized(folder, cfg, options, agent, quiet=quiet)
-
     agent.save(folder.agent_path)
+    # the agent as saved: an SMDP agent's in-memory plan can break ties otherwise than the
+    # plan its file rebuilds, and a resumed run has only the file
+    saved = load_agent(
+        folder.agent_path,
+        observation_space=agent.observation_space,
+        action_space=agent.action_space,
+    )
+    randomized, randomized_seconds = evaluate_randomized(folder, cfg, options, saved, quiet=quiet)
     folder.curves_dir.mkdir(exist_ok=True)
     _orient_csv(folder.curves_dir / "orient_train.csv", train)
     _orient_csv(folder.curves_dir / "orient_eval.csv", evaluation)
@@ -862,7 +878,7 @@ def _run_phases(
         + timing["orient_train_seconds"]
         + timing["check_seconds"]
         + timing["evaluate_seconds"]
-        + (randomized["seconds"] if randomized else 0.0)
+        + randomized_seconds
     )
     # a killed segment's time counts up to its last checkpoint (the phase timers are saved)
     wall = max(spent + time.perf_counter() - t_start, phases)
@@ -891,6 +907,7 @@ def _run_phases(
             "orient_train_seconds": timing["orient_train_seconds"],
             "check_seconds": timing["check_seconds"],
             "evaluate_seconds": timing["evaluate_seconds"],
+            "randomized_evaluate_seconds": randomized_seconds,
             "skills_env_steps": skills_steps,
             "orient_env_steps": orient_steps,
             "control_period_s": control_period,
