@@ -174,3 +174,14 @@ def test_greedy_changes_count_the_images_a_symmetric_agent_learns(
     episodes = train_orient(env, agent, 1, seed=0)
     assert (agent.greedy_values(3)[1] == -1.0) if mirrored else agent.greedy_values(3).max() < -1e8
     assert episodes.greedy_changes.tolist() == [changes]
+
+
+def test_episode_rows_of_an_older_checkpoint_score_no_truth() -> None:
+    """Rows without the true-success column (checkpoints from before it) mix with new ones."""
+    from dexgrip.training.hierarchical import OrientEpisodes
+
+    old, new = [3, 30, 0, True, -3.0, 1], [4, 40, 1, False, -4.0, 0, False]
+    episodes = OrientEpisodes.from_rows([old, new])
+    assert episodes.rows() == [[*old, None], new]
+    assert episodes.true_success_rate == 0.0  # only the scored episode counts
+    assert OrientEpisodes.from_rows([old]).true_success_rate is None

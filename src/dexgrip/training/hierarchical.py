@@ -43,11 +43,11 @@ class OrientEpisodes:
     def from_rows(cls, rows: list[list[Any]] | list[tuple[Any, ...]]) -> OrientEpisodes:
         """From rows of (high-level, low-level, drops, success, return, greedy changes[, true
         success]); rows without the last column (older files) score it NaN."""
-        width = {len(r) for r in rows} or {7}
-        if len(width) != 1 or width.pop() not in (6, 7):
-            raise ValueError("episode rows must all have 6 or 7 columns")
-        cols = list(zip(*rows, strict=True)) if rows else [[]] * 7
-        truth = cols[6] if len(cols) == 7 else [math.nan] * len(cols[0])
+        if any(len(r) not in (6, 7) for r in rows):
+            raise ValueError("episode rows must have 6 or 7 columns")
+        full = [list(r) + [None] * (7 - len(r)) for r in rows]  # a resumed older checkpoint
+        cols = list(zip(*full, strict=True)) if full else [[]] * 7
+        truth = cols[6]
         return cls(
             high_level_actions=np.asarray(cols[0], dtype=np.int64),
             low_level_actions=np.asarray(cols[1], dtype=np.int64),
