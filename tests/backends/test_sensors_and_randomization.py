@@ -249,3 +249,18 @@ def test_declared_success_is_true_success_under_realistic_sensors() -> None:
         truly += int(bool(info["success"] and true_success(env)))
     assert declared >= 7 and truly == declared
     env.close()
+
+
+def test_no_success_is_declared_while_the_ball_rolls() -> None:
+    """A reading 40 ms old while the ball turns at 260 deg/s is 10 deg off: the goal read then
+    is no success until the IMU says the ball is still."""
+    env = OrientEnv(OptionSet.hand_coded(), still_rate=30.0)
+    env.reset(seed=0)
+    goal = env.observer.observe(0.09, np.zeros(3))
+    env._observe(0.09, np.zeros(3), np.radians([0.0, 260.0, 0.0]))
+    assert env.observer.success(goal) and not env._success(goal)
+    env._observe(0.09, np.zeros(3), np.radians([0.0, 5.0, 0.0]))
+    assert env._success(goal)
+    with pytest.raises(ValueError, match="still_rate"):
+        OrientEnv(OptionSet.hand_coded(), still_rate=float("nan"))
+    env.close()

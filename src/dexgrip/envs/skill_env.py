@@ -370,6 +370,7 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
             "height": state.ball_height,
             "ball_quat": state.ball_quat,
             "ball_euler": state.ball_euler,
+            "gyro": state.gyro,
             "angle_change": angle,
             "dropped": dropped,
             "touching_bottom": state.ball_height <= self.bottom_height,

@@ -88,7 +88,9 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
     Terminates on success (the ``top_ok`` state with the ball held: the IMU reads the target
     within ``top_tolerance - margin`` (10 deg) of the top and the heading within
     ``heading_tolerance - margin`` (25 deg), so that sensor errors below the margin cannot
-    declare a success whose true orientation misses the 15 / 30 deg goal) or when the ball is
+    declare a success whose true orientation misses the 15 / 30 deg goal, and the IMU's rate
+    below ``still_rate``, so that a reading its latency made stale while the ball rolls
+    cannot declare it either) or when the ball is
     lost from the hand (the IR sensor stops seeing it). Truncates after ``max_episode_steps``
     high-level actions (registration default 50); an ``OrientEnv`` built directly has no
     limit (the loops of :mod:`dexgrip.training.hierarchical` then cut an episode at 1000).
@@ -114,6 +116,7 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
     | ``margin`` | 5 deg | hysteresis of the on-top and heading-ok states |
     | ``quadrant_margin`` | 0 deg | hysteresis of the quadrants (past the diagonals) |
     | ``lost_penalty`` | 50 | extra cost of losing the ball |
+    | ``still_rate`` | 30 deg/s | a success is declared only while the IMU's rate is below it |
     | ``skill_kwargs`` | {} | passed to every :class:`SkillEnv` (gamma, max_height, ...) |
     | ``sensors`` | ``"ideal"`` | sensor profile of the env's own ``MujocoBackend`` |
     | ``randomize`` | None | a new gripper drawn at every reset (see ``SkillEnv``) |
@@ -139,6 +142,7 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
         margin: float = 5.0,
         quadrant_margin: float = 0.0,
         lost_penalty: float = 50.0,
+        still_rate: float = 30.0,
         skill_kwargs: dict[str, Any] | None = None,
         sensors: str | SensorProfile | dict[str, Any] | None = None,
         randomize: bool | str | dict[str, Any] | PhysicsRanges | None = None,
@@ -186,6 +190,10 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
         if not (lost_penalty >= 0 and np.isfinite(lost_penalty)):
             raise ValueError(f"lost_penalty={lost_penalty!r} must be a finite number >= 0")
         self.lost_penalty = float(lost_penalty)
+        if not (np.isfinite(still_rate) and still_rate > 0):
+            raise ValueError(f"still_rate={still_rate!r} must be a finite number > 0 deg/s")
+        self.still_rate = float(np.radians(still_rate))  # rad/s
+        self._still = True
         self.start = start
         self.reward_mode = reward
         self.render_mode = render_mode
@@ -222,7 +230,7 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
         self._last_height = 0.0
         self._counters = {"low_level_steps": 0, "drops": 0, "imu_glitches": 0, "ir_glitches": 0}
         self._hl = None
-        self._hl = self._observe(state.ball_height, state.ball_euler)
+        self._hl = self._observe(state.ball_height, state.ball_euler, state.gyro)
         info = self._info(0, False)
         if self.physics is not None:
             info["physics"] = self.physics
@@ -239,7 +247,11 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
         before = self._hl
         if not option.can_start(before.held, before.on_top):
             _, _, _, _, info = env.step(PAUSE_ACTION)  # declined: hold one control period
-            steps, hl, fell = 1, self._observe(info["height"], info["ball_euler"]), False
+            steps, hl, fell = (
+                1,
+                self._observe(info["height"], info["ball_euler"], info["gyro"]),
+                False,
+            )
         else:
             steps, hl, fell, info = self._run_option(option, env, obs, info, before)
         height = float(info["height"])
@@ -248,7 +260,7 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
         self._counters["low_level_steps"] += steps
         self._counters["drops"] += int(dropped)
         self._hl = hl
-        success = self.observer.success(hl) and not lost
+        success = self._success(hl) and not lost
         reward = -1.0 if self.reward_mode == "per_option" else -float(steps)
         if lost:
             reward -= self.lost_penalty
@@ -284,7 +296,7 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
             obs, _, terminated, _, info = env.step(action)
             steps += 1
             at_home = bool(np.array_equal(info["levels"], self.home_levels))
-            hl = self._hl = self._observe(info["height"], info["ball_euler"])
+            hl = self._hl = self._observe(info["height"], info["ball_euler"], info["gyro"])
             fell = fell or bool(info["dropped"])  # dropped / lost, or lower fell
             if self._done(hl, info):
                 break
@@ -305,7 +317,7 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
                     break
                 _, _, terminated, _, info = env.step(action)
                 steps += 1
-                hl = self._hl = self._observe(info["height"], info["ball_euler"])
+                hl = self._hl = self._observe(info["height"], info["ball_euler"], info["gyro"])
                 fell = fell or bool(info["dropped"])
                 if terminated or self._done(hl, info):
                     break
@@ -313,9 +325,18 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
 
     def _done(self, hl: HighLevelState, info: dict[str, Any]) -> bool:
         """Whether the episode ends here: the ball lost, or the goal reached."""
-        return self._lost(info["height"]) or self.observer.success(hl)
+        return self._lost(info["height"]) or self._success(hl)
 
-    def _observe(self, height: float, euler: np.ndarray) -> HighLevelState:
+    def _success(self, hl: HighLevelState) -> bool:
+        """The goal state, read while the ball is still: a reading the IMU's latency makes
+        stale while the ball rolls cannot declare it."""
+        return self.observer.success(hl) and self._still
+
+    def _observe(
+        self, height: float, euler: np.ndarray, gyro: np.ndarray | None = None
+    ) -> HighLevelState:
+        rate = np.inf if gyro is None else float(np.linalg.norm(gyro))
+        self._still = gyro is None or (np.isfinite(rate) and rate <= self.still_rate)
         euler, glitch = finite_euler(euler, self._last_euler)
         if glitch:
             self._counters["imu_glitches"] += 1
@@ -342,7 +363,7 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
             "action_mask": self.action_mask(),
             "duration": duration,
             "dropped": dropped,
-            "success": self.observer.success(hl),
+            "success": self._success(hl),
             "high_level_state": (hl.height, hl.orientation),
             "elevation": hl.elevation,
             "heading_error": hl.heading_error,
