@@ -72,7 +72,8 @@ def test_success_needs_ball_held() -> None:
     assert not OBS.success(OBS.observe(0.09, (0, 0, math.radians(29))))
     assert OBS.success(OBS.observe(0.09, (math.radians(9.9), 0, math.radians(24.9))))
     kept = OBS.observe(0.09, (math.radians(14), 0, 0), previous=OBS.observe(0.09, (0, 0, 0)))
-    assert OBS.success(kept)  # once entered, the state holds to the tolerance
+    assert kept.orientation == "top_ok"  # once entered, the state holds to the tolerance,
+    assert not OBS.success(kept)  # but a success is read margin-deep only
     assert OBS.within_tolerances(75.1, 29.9) and not OBS.within_tolerances(74.9, 0.0)
 
 
@@ -81,7 +82,7 @@ def test_the_goal_band_widens_only_while_the_ball_stays_held() -> None:
     lifted = OBS.observe(0.09, (math.radians(14), 0, 0), previous=on_seat)
     assert not OBS.success(lifted)  # 14 deg: outside the 10 deg entry band
     held = OBS.observe(0.09, (0, 0, 0))
-    assert OBS.success(OBS.observe(0.09, (math.radians(14), 0, 0), previous=held))
+    assert OBS.observe(0.09, (math.radians(14), 0, 0), previous=held).orientation == "top_ok"
 
 
 def test_top_ok_is_entered_margin_deep_in_both_bands() -> None:

@@ -69,6 +69,7 @@ class GroundTruth:
     ball_quat: NDArray[np.float64]  # (4,) (w, x, y, z)
     touching_floor: bool  # the ball touches the socket floor or seat
     tip_contacts: int  # number of finger tips touching the ball
+    finger_contacts: int = 0  # contacts of the ball with any finger geom, tips included
 
 
 class Backend(abc.ABC):

@@ -419,7 +419,7 @@ class MujocoBackend(Backend):
 
     def ground_truth(self) -> GroundTruth:
         floor = False
-        tips = 0
+        tips = fingers = 0
         d = self.data
         for i in range(d.ncon):
             g1, g2 = int(d.contact.geom1[i]), int(d.contact.geom2[i])
@@ -428,13 +428,16 @@ class MujocoBackend(Backend):
             other = g2 if g1 == self._ball_geom else g1
             if other in self._tip_geoms:
                 tips += 1
-            elif other not in self._finger_geoms:
+            if other in self._finger_geoms:
+                fingers += 1
+            else:
                 floor = True
         return GroundTruth(
             ball_position=d.xpos[self._ball_body].copy(),
             ball_quat=d.xquat[self._ball_body].copy(),
             touching_floor=floor,
             tip_contacts=tips,
+            finger_contacts=fingers,
         )
 
     def warnings(self) -> dict[str, int]:

@@ -188,9 +188,14 @@ class HighLevelObserver:
         return elevation, azimuth, heading_error
 
     def success(self, state: HighLevelState) -> bool:
-        """The ball held in the ``top_ok`` state: target and heading read at least ``margin``
-        inside the tolerances when the state was entered."""
-        return state.held and state.orientation == "top_ok"
+        """The ball held in the ``top_ok`` state with target and heading read at least
+        ``margin`` inside the tolerances (the state itself holds out to the tolerances)."""
+        return (
+            state.held
+            and state.orientation == "top_ok"
+            and state.elevation >= 90.0 - (self.top_tolerance - self.margin)
+            and abs(state.heading_error) <= self.heading_tolerance - self.margin
+        )
 
     def within_tolerances(self, elevation: float, heading_error: float) -> bool:
         """Whether a (true) target elevation and heading error, deg, meet the task's goal."""

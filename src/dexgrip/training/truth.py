@@ -9,7 +9,13 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+
 from dexgrip.rotations import quat_to_matrix
+
+#: Largest distance (m) of the ball's centre from the gripper's axis (the world z axis in both
+#: scenes) for a ball without a finger contact at that instant to count as in the hand.
+IN_HAND_DISTANCE = 0.02
 
 
 def true_success(env: Any) -> bool | None:
@@ -25,8 +31,9 @@ def true_success(env: Any) -> bool | None:
     if observer is None or not getattr(backend, "supports_ground_truth", False):
         return None
     truth = backend.ground_truth()
-    # in the hand: touched by a tip, on neither the seat nor the floor (a tip alone can carry
-    # it while the links touch it too)
-    held = truth.tip_contacts >= 1 and not truth.touching_floor
+    # in the hand: on neither the seat nor the floor, and touched by the fingers or over the
+    # gripper's axis (a ball rattling in the grasp has no contact at some instants)
+    centred = float(np.linalg.norm(truth.ball_position[:2])) < IN_HAND_DISTANCE
+    held = not truth.touching_floor and (truth.finger_contacts >= 1 or centred)
     elevation, _, heading_error = observer.angles(quat_to_matrix(truth.ball_quat))
     return held and observer.within_tolerances(elevation, heading_error)
