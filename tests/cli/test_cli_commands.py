@@ -260,3 +260,15 @@ def test_robustness_writes_its_report(tmp_path) -> None:
     assert (out / "robustness.png").read_bytes()[:4] == b"\x89PNG"
     assert "| condition |" in (out / "robustness.md").read_text()
     assert main(["robustness", "--out", str(out), "--quiet"]) == 2  # not empty: refused
+
+
+def test_evaluate_on_randomised_grippers_reports_true_success(run_dir: Path, tmp_path) -> None:
+    from dexgrip.cli.main import main
+
+    out = tmp_path / "eval.json"
+    flags = ["--episodes", "2", "--randomize", "--sensors", "realistic", "--quiet"]
+    assert main(["evaluate", str(run_dir), *flags, "--json", str(out)]) == 0
+    summary = json.loads(out.read_text())
+    assert summary["randomized"] is True and summary["sensors"] == "realistic"
+    assert 0.0 <= summary["true_success_rate"] <= 1.0 and summary["episodes"] == 2
+    assert main(["evaluate", "--skill", "lift", "--randomize", "--quiet"]) == 2

@@ -39,6 +39,14 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         default=None,
         help="--skill: share of task starts (default: as the skill was trained)",
     )
+    p.add_argument(
+        "--randomize",
+        action="store_true",
+        help="task: a new gripper per start from the default PhysicsRanges",
+    )
+    p.add_argument(
+        "--sensors", choices=("ideal", "realistic"), default=None, help="task: sensor profile"
+    )
     p.add_argument("--json", type=Path, default=None, help="write the summary to this file")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_evaluate)
@@ -118,6 +126,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     """Evaluate and print."""
     from dexgrip.training.run_folder import atomic_write_json
 
+    if args.skill is not None and (args.randomize or args.sensors):
+        raise CliError("--randomize and --sensors apply to the task; drop them with --skill")
     if args.skill is not None:
         summary = _evaluate_skill(args)
     elif args.task_prob is not None:
@@ -185,7 +195,12 @@ def _evaluate_orient(args: argparse.Namespace) -> dict:
 
     from dexgrip.training.hierarchical import evaluate_orient
 
-    env, agent, options, agent_path = open_policy(args.run, args.options, args.agent, args.start)
+    world = {"randomize": True} if args.randomize else {}
+    if args.sensors is not None:
+        world["sensors"] = args.sensors
+    env, agent, options, agent_path = open_policy(
+        args.run, args.options, args.agent, args.start, **world
+    )
     try:
         bar = tqdm(total=args.episodes, desc="evaluate", unit="ep", disable=args.quiet)
         try:
@@ -196,4 +211,5 @@ def _evaluate_orient(args: argparse.Namespace) -> dict:
             bar.close()
     finally:
         env.close()
-    return {"options": str(options), "agent": str(agent_path), **res.summary()}
+    world = {"randomized": bool(args.randomize), "sensors": args.sensors or "ideal"}
+    return {"options": str(options), "agent": str(agent_path), **world, **res.summary()}
