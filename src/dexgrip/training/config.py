@@ -25,7 +25,7 @@ A config file has three tables; every key is optional (defaults below)::
     [randomize]               # the second evaluation, on grippers that are not the model
     evaluate = true           # evaluate the greedy policy on randomised grippers too
     sensors = "realistic"     # sensor profile of that evaluation (dexgrip.backends.sensors)
-    episodes = 200            # starts of that evaluation (at most orient.eval_episodes)
+    episodes = 1000           # starts of that evaluation (at most orient.eval_episodes)
     ball_mass = [0.08, 0.13]  # any dexgrip.backends.PhysicsRanges field overrides its range
 
 Layers, later ones win: the defaults, the ``--quick`` preset, the ``--config`` file, flags
@@ -86,7 +86,7 @@ QUICK: dict[str, Any] = {
 
 
 #: ``[randomize]`` keys other than the :class:`~dexgrip.backends.PhysicsRanges` fields.
-RANDOMIZE_DEFAULTS: dict[str, Any] = {"evaluate": True, "sensors": "realistic", "episodes": 200}
+RANDOMIZE_DEFAULTS: dict[str, Any] = {"evaluate": True, "sensors": "realistic", "episodes": 1000}
 
 
 #: ``[option]`` keys: termination of every option (``dexgrip.hierarchy.Option`` fields) and
