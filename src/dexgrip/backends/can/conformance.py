@@ -297,12 +297,13 @@ class _Session:
         recs = p.records(m, [*FINGER_FEEDBACK_IDS, FrameId.CONTROLLER_STATUS])
         st = [r for r in recs if r.frame.frame_id == FrameId.CONTROLLER_STATUS]
         gap = max(np.diff([r.t for r in st]), default=np.inf) if len(st) > 1 else np.inf
-        order_ok, fingers = True, set()
+        # judge whole bursts only: the window may open in the middle of one
+        order_ok, fingers, started = True, set(), False
         for r in recs:
             if r.frame.frame_id == FrameId.CONTROLLER_STATUS:
-                if fingers and len(fingers) != N_FINGERS:
+                if started and len(fingers) != N_FINGERS:
                     order_ok = False
-                fingers = set()
+                fingers, started = set(), True
             else:
                 fingers.add(r.frame.frame_id)
         self.ok(
