@@ -49,6 +49,14 @@ def atomic_write_text(path: str | os.PathLike[str], text: str) -> Path:
     return atomic_write_bytes(path, text.encode("utf-8"))
 
 
+def replace_marked(path: str | os.PathLike[str], begin: str, end: str, block: str) -> Path:
+    """Replace the text from marker ``begin`` to marker ``end`` (both kept in ``block``) in a
+    text file, atomically."""
+    text = Path(path).read_text(encoding="utf-8")
+    start, stop = text.index(begin), text.index(end) + len(end)
+    return atomic_write_text(path, text[:start] + block + text[stop:])
+
+
 def jsonable(obj: Any) -> Any:
     """``obj`` with numpy values as Python ones and non-finite floats as None (JSON)."""
     if isinstance(obj, Mapping):

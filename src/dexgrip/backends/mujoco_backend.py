@@ -40,10 +40,6 @@ class SensorNoise:
             if not (math.isfinite(value) and value >= 0.0):
                 raise ValueError(f"SensorNoise.{name}={value!r} must be a finite value >= 0")
 
-    @property
-    def enabled(self) -> bool:
-        return any(v > 0.0 for v in vars(self).values())
-
     def profile(self) -> SensorProfile:
         """The same white noise as a :class:`SensorProfile` (no latency, bias or drift)."""
         return SensorProfile(
@@ -117,7 +113,6 @@ class MujocoBackend(Backend):
         self.control_period = float(control_period)
         if noise is not None and sensors is not None:
             raise ValueError("pass noise= or sensors=, not both (noise is a white-noise profile)")
-        self.noise = noise or SensorNoise()
         self.sensor_profile = noise.profile() if noise is not None else sensor_profile(sensors)
         self._rng = np.random.default_rng(seed)
         self._sensors = SensorModel(self.sensor_profile, self._rng)
@@ -289,7 +284,7 @@ class MujocoBackend(Backend):
         height = float(sd[self._height][0])
         if height < 0:  # nothing in front of the sensor within its range
             height = self._height_cutoff
-        if self.sensor_profile.ideal:
+        if self._sensors.profile.ideal:
             positions = sd[self._encoder].copy()
             quat = sd[self._imu_quat].copy()
             gyro = sd[self._imu_gyro].copy()

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from dexgrip.backends.sensors import SENSOR_PROFILES
 from dexgrip.constants import N_ACTORS
 
 Interval = tuple[float, float]
@@ -173,9 +174,25 @@ NOMINAL = PhysicsRanges(
     joint_damping=(1.0, 1.0),
     control_period=(0.2, 0.2),
     sensor_scale=(1.0, 1.0),
-    imu_latency=(0.04, 0.04),
+    imu_latency=(SENSOR_PROFILES["realistic"].imu_latency,) * 2,
     push_rate=0.0,
 )
+
+
+def require_randomizable(backend: Any, ranges: PhysicsRanges | None) -> None:
+    """Refuse ranges for a backend that cannot apply them (the real gripper)."""
+    if ranges is not None and not getattr(backend, "supports_randomization", False):
+        raise ValueError(
+            f"{type(backend).__name__} cannot be randomised (the real gripper is its own "
+            "randomisation); drop randomize="
+        )
+
+
+def draw_physics(backend: Any, ranges: PhysicsRanges, rng: np.random.Generator) -> dict:
+    """Draw one gripper from ``ranges`` with ``rng``, give it to ``backend``; its values."""
+    sample = ranges.sample(rng)
+    backend.randomize(sample)
+    return sample.to_dict()
 
 
 def physics_ranges(

@@ -10,7 +10,12 @@ import numpy as np
 from gymnasium import spaces
 
 from dexgrip.backends.base import Backend, GripperState
-from dexgrip.backends.randomization import PhysicsRanges, physics_ranges
+from dexgrip.backends.randomization import (
+    PhysicsRanges,
+    draw_physics,
+    physics_ranges,
+    require_randomizable,
+)
 from dexgrip.backends.sensors import SensorProfile
 from dexgrip.constants import N_ACTORS
 from dexgrip.envs.actions import LATERAL_MODES, N_ACTIONS, ActionMapping
@@ -183,18 +188,8 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
         self.render_mode = render_mode
         self.render_size = render_size
         self._owns_backend = backend is None
-        if backend is None:
-            from dexgrip.backends.mujoco_backend import MujocoBackend
-
-            backend = MujocoBackend(sensors=sensors)
-        elif sensors is not None:
-            raise ValueError("sensors= configures the env's own backend; pass it to your backend")
-        if self.randomize is not None and not getattr(backend, "supports_randomization", False):
-            raise ValueError(
-                f"{type(backend).__name__} cannot be randomised (the real gripper is its own "
-                "randomisation); drop randomize="
-            )
-        self.backend = backend
+        self.backend = backend = own_backend(backend, sensors)
+        require_randomizable(backend, self.randomize)
         self.grid = LevelGrid(np.asarray(backend.actor_low), np.asarray(backend.actor_high))
         self._axis = None if self.spec_.axis is None else np.asarray(self.spec_.axis)
         self.action_space = spaces.Discrete(N_ACTIONS)
@@ -251,9 +246,7 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
         """Draw this episode's gripper from ``randomize`` and give it to the backend."""
         if self.randomize is None:
             return None
-        sample = self.randomize.sample(self.np_random)
-        self.backend.randomize(sample)  # type: ignore[attr-defined]
-        return sample.to_dict()
+        return draw_physics(self.backend, self.randomize, self.np_random)
 
     def continue_episode(self) -> tuple[np.ndarray, dict[str, Any]]:
         """Start an episode from wherever the backend is now, without resetting it.
@@ -394,6 +387,19 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
             self._viewer = mujoco.viewer.launch_passive(model, data)
         self._viewer.sync()
         return None
+
+
+def own_backend(
+    backend: Backend | None, sensors: str | SensorProfile | dict[str, Any] | None
+) -> Backend:
+    """``backend``, or a new ``MujocoBackend`` with the ``sensors`` profile when it is None."""
+    if backend is not None:
+        if sensors is not None:
+            raise ValueError("sensors= configures the env's own backend; pass it to your backend")
+        return backend
+    from dexgrip.backends.mujoco_backend import MujocoBackend
+
+    return MujocoBackend(sensors=sensors)
 
 
 def _finite(quat: np.ndarray) -> bool:

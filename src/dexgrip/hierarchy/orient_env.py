@@ -10,12 +10,17 @@ import numpy as np
 from gymnasium import spaces
 
 from dexgrip.backends.base import Backend
-from dexgrip.backends.randomization import PhysicsRanges, physics_ranges
+from dexgrip.backends.randomization import (
+    PhysicsRanges,
+    draw_physics,
+    physics_ranges,
+    require_randomizable,
+)
 from dexgrip.backends.sensors import SensorProfile
 from dexgrip.constants import N_ACTORS, SKILLS
 from dexgrip.envs.actions import pair_to_action
 from dexgrip.envs.levels import N_LEVELS
-from dexgrip.envs.skill_env import SkillEnv
+from dexgrip.envs.skill_env import SkillEnv, own_backend
 from dexgrip.hierarchy.observation import (
     N_STATES,
     HighLevelObserver,
@@ -156,16 +161,9 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
             raise ValueError(f"unknown render_mode {render_mode!r}; use 'rgb_array'")
         self.option_set = as_option_set(options)
         self._owns_backend = backend is None
-        if backend is None:
-            from dexgrip.backends.mujoco_backend import MujocoBackend
-
-            backend = MujocoBackend(sensors=sensors)
-        elif sensors is not None:
-            raise ValueError("sensors= configures the env's own backend; pass it to your backend")
-        self.backend = backend
+        self.backend = backend = own_backend(backend, sensors)
         self.randomize = physics_ranges(randomize)
-        if self.randomize is not None and not getattr(backend, "supports_randomization", False):
-            raise ValueError(f"{type(backend).__name__} cannot be randomised; drop randomize=")
+        require_randomizable(backend, self.randomize)
         self.physics: dict[str, Any] | None = None
         kwargs = dict(skill_kwargs or {})
         self.skill_envs = [SkillEnv(s, backend=backend, **kwargs) for s in SKILLS]
@@ -220,9 +218,7 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
         if quat is None:
             quat = random_quat(self.np_random)
         if self.randomize is not None:
-            sample = self.randomize.sample(self.np_random)
-            self.backend.randomize(sample)  # type: ignore[attr-defined]
-            self.physics = sample.to_dict()
+            self.physics = draw_physics(self.backend, self.randomize, self.np_random)
         state = self.backend.reset(
             start, ball_quat=quat, seed=int(self.np_random.integers(2**31 - 1))
         )
@@ -335,8 +331,7 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
     def _observe(
         self, height: float, euler: np.ndarray, gyro: np.ndarray | None = None
     ) -> HighLevelState:
-        rate = np.inf if gyro is None else float(np.linalg.norm(gyro))
-        self._still = gyro is None or (np.isfinite(rate) and rate <= self.still_rate)
+        self._still = gyro is None or bool(np.linalg.norm(gyro) <= self.still_rate)  # NaN: no
         euler, glitch = finite_euler(euler, self._last_euler)
         if glitch:
             self._counters["imu_glitches"] += 1

@@ -140,20 +140,22 @@ class PipelineConfig:
         if self.orient.seed != self.seed:
             object.__setattr__(self, "orient", replace(self.orient, seed=self.seed))
 
+    def _randomize_key(self, key: str) -> Any:
+        return self.randomize.get(key, RANDOMIZE_DEFAULTS[key])
+
     @property
     def randomized_evaluation(self) -> bool:
-        return bool({**RANDOMIZE_DEFAULTS, **self.randomize}["evaluate"])
+        return bool(self._randomize_key("evaluate"))
 
     @property
     def randomized_episodes(self) -> int:
         """Starts of the randomised evaluation: ``randomize.episodes``, at most as many as the
         nominal evaluation's."""
-        wanted = int({**RANDOMIZE_DEFAULTS, **self.randomize}["episodes"])
-        return min(wanted, self.orient.eval_episodes)
+        return min(int(self._randomize_key("episodes")), self.orient.eval_episodes)
 
     @property
     def evaluation_sensors(self) -> str:
-        return str({**RANDOMIZE_DEFAULTS, **self.randomize}["sensors"])
+        return str(self._randomize_key("sensors"))
 
     def physics_ranges(self) -> Any:
         """The :class:`~dexgrip.backends.PhysicsRanges` of the randomised evaluation."""

@@ -13,6 +13,7 @@ import argparse
 import math
 from functools import lru_cache
 
+from dexgrip._atomic import replace_marked
 from dexgrip.constants import ACTOR_NAMES, DEFAULT_SCENE, N_FINGERS, POSTURES
 
 #: Markers around the generated table in docs/can_protocol.md.
@@ -64,11 +65,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.write is None:
         print(table)
         return 0
-    with open(args.write, encoding="utf-8") as fh:
-        text = fh.read()
-    start, end = text.index(TABLE_BEGIN), text.index(TABLE_END) + len(TABLE_END)
-    with open(args.write, "w", encoding="utf-8") as fh:
-        fh.write(text[:start] + table + text[end:])
+    replace_marked(args.write, TABLE_BEGIN, TABLE_END, table)
     return 0
 
 

@@ -15,6 +15,7 @@ import enum
 import threading
 from dataclasses import dataclass
 
+from dexgrip._atomic import replace_marked
 from dexgrip.backends.base import HardwareError
 from dexgrip.backends.can.protocol import EStopSource, PcState
 
@@ -310,11 +311,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.write is None:
         print(table)
         return 0
-    with open(args.write, encoding="utf-8") as fh:
-        text = fh.read()
-    start, end = text.index(TABLE_BEGIN), text.index(TABLE_END) + len(TABLE_END)
-    with open(args.write, "w", encoding="utf-8") as fh:
-        fh.write(text[:start] + table + text[end:])
+    replace_marked(args.write, TABLE_BEGIN, TABLE_END, table)
     return 0
 
 
