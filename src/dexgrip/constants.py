@@ -17,6 +17,8 @@ Finger pair 1 is fingers 1 and 3 (facing each other along x), pair 2 is fingers 
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 N_FINGERS = 4
 ACTORS_PER_FINGER = 3
 N_ACTORS = N_FINGERS * ACTORS_PER_FINGER
@@ -78,6 +80,39 @@ SCENES: dict[str, str] = {
     "top_mounted": "scene_top_mounted.xml",
 }
 DEFAULT_SCENE = "upright"
+
+
+@dataclass(frozen=True)
+class IrReadings:
+    """How the infrared distance unit in the socket sees the ball in one scene.
+
+    Every value is a reading (``GripperState.ball_height``, metres from the sensor to the
+    ball's near side). "Past" a reading means further in the direction in which lifting moves
+    the reading.
+
+    Attributes:
+        lift_sign: +1 where lifting raises the reading (upright: the sensor looks up at the
+            ball from below), -1 where lifting lowers it (top mounted: the sensor looks down
+            at a ball that hangs in the grasp).
+        gamma: the ball is lifted (in the hand) at readings past this.
+        bottom_height: the ball is down on its seat or support at readings up to this
+            (against the lifting direction).
+        max_height: past this the sensor no longer sees the ball in the hand (lost).
+    """
+
+    lift_sign: int
+    gamma: float
+    bottom_height: float
+    max_height: float
+
+
+#: Each scene's readings: the defaults of ``dexgrip/Skill-v0``'s thresholds
+#: (``docs/skills.md`` shows how they were chosen). Hanging from a top-mounted gripper, the
+#: ball cannot move past the sensor, so nothing is lost on the near side.
+IR_READINGS: dict[str, IrReadings] = {
+    "upright": IrReadings(lift_sign=1, gamma=0.083, bottom_height=0.078, max_height=0.13),
+    "top_mounted": IrReadings(lift_sign=-1, gamma=0.06, bottom_height=0.11, max_height=0.0),
+}
 
 #: Postures every backend can reset to (keyframe names in the model).
 POSTURES: tuple[str, ...] = ("rest", "grasp")

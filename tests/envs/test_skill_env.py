@@ -200,3 +200,57 @@ def test_lower_that_loses_the_ball_has_fallen() -> None:
     _, reward, term, _, info = env.step(48)
     assert term and info["dropped"] and reward == info["reward_terms"]["fall"] == -1.0
     env.close()
+
+
+# --- the top-mounted scene: the IR looks down at a hanging ball ----------------------------
+TOP_HAND_Z = 0.2  # m: below this (world z) the ball has left the top-mounted hand
+
+
+@pytest.mark.parametrize("skill", ["rotate_right", "rotate_x_pos"])
+def test_top_mounted_gait_holds_without_a_false_drop(skill: str) -> None:
+    from dexgrip.envs.scripted import HandCodedSkill
+
+    env = gym.make("dexgrip/Skill-v0", skill=skill, scene="top_mounted")
+    inner = env.unwrapped
+    assert inner.backend.scene == "top_mounted" and inner.lift_sign == -1
+    gait = HandCodedSkill(skill)
+    obs, _ = env.reset(seed=0)
+    turned = 0.0
+    for _ in range(20):
+        obs, _, term, _, info = env.step(gait.act(obs))
+        assert not term and not info["dropped"], info["height"]
+        assert info["reward_terms"]["lifted"] == 0.1  # in the hand all along
+        turned += info["angle_change"]
+    assert inner.backend.ground_truth().ball_position[2] > TOP_HAND_Z
+    if skill == "rotate_right":  # the twist carries over to the hanging ball (the tilts do not)
+        assert turned > 10.0  # deg
+    env.close()
+
+
+def test_top_mounted_drop_is_reported_when_the_ball_leaves_the_hand() -> None:
+    env = SkillEnv("rotate_right", scene="top_mounted")
+    open_hand = dexgrip.envs.pair_to_action(4, 4)  # backward, backward
+    env.reset(seed=0)
+    steps = 0
+    while steps < 10:
+        _, reward, term, _, info = env.step(open_hand)
+        steps += 1
+        if term:
+            break
+    assert term and info["dropped"] and reward == -1.0
+    assert env.backend.ground_truth().ball_position[2] < TOP_HAND_Z  # truly gone
+    assert steps > 1  # not on the first step
+    env.close()
+
+
+def test_scene_and_threshold_errors() -> None:
+    from dexgrip.backends import MujocoBackend
+
+    with MujocoBackend() as b, pytest.raises(ValueError, match="scene='top_mounted'.*upright"):
+        SkillEnv("lift", backend=b, scene="top_mounted")
+    with pytest.raises(ValueError, match="gamma must lie below bottom_height"):
+        SkillEnv("lift", scene="top_mounted", gamma=0.12)  # past the support: reversed
+    with pytest.raises(ValueError, match="gamma must lie above bottom_height"):
+        SkillEnv("lift", gamma=0.07)
+    with pytest.raises(ValueError, match="drop_margin"):
+        SkillEnv("lift", drop_margin=0.01)

@@ -212,3 +212,11 @@ def test_an_option_ending_off_the_grasp_levels_steps_back_when_told(home_at_end:
     assert info["duration"] == 6 + home_at_end  # one homing step undoes both moves
     assert info["drops"] == 0 and info["high_level_state"][1] == "top_ccw"  # no state change
     env.close()
+
+
+def test_a_scene_whose_lifting_lowers_the_reading_is_refused() -> None:
+    from dexgrip.backends import MujocoBackend
+
+    with MujocoBackend(scene="top_mounted") as backend:
+        with pytest.raises(ValueError, match="OrientEnv needs a scene.*'top_mounted'"):
+            OrientEnv(backend=backend)

@@ -17,7 +17,7 @@ from dexgrip.backends.randomization import (
     require_randomizable,
 )
 from dexgrip.backends.sensors import SensorProfile
-from dexgrip.constants import N_ACTORS
+from dexgrip.constants import DEFAULT_SCENE, IR_READINGS, N_ACTORS
 from dexgrip.envs.actions import LATERAL_MODES, N_ACTIONS, ActionMapping
 from dexgrip.envs.levels import N_LEVELS, LevelGrid
 from dexgrip.envs.skills import skill_spec
@@ -99,22 +99,31 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
     | ``skill`` | required | one of ``dexgrip.SKILLS`` |
     | ``backend`` | new ``MujocoBackend()`` | any :class:`~dexgrip.backends.Backend` |
     | ``obs_mode`` | ``"discrete"`` | ``"discrete"`` or ``"continuous"`` |
-    | ``gamma`` | 0.083 m | IR height above which the ball counts as lifted (seat: 0.075) |
+    | ``gamma`` | scene's: 0.083 m | IR height above which the ball counts as lifted (seat: 0.075) |
     | ``epsilon`` | 0.1 | reward per step while lifted |
-    | ``bottom_height`` | 0.078 m | IR height at or below which the ball touches the seat |
+    | ``bottom_height`` | scene's: 0.078 m | IR height at or below which the ball is on the seat |
     | ``max_descent`` | 0.010 m | fastest descent per step that ``lower`` counts as controlled |
-    | ``max_height`` | 0.13 m | above this the IR sensor no longer sees the ball in the hand: lost |
+    | ``max_height`` | scene's: 0.13 m | above this the IR no longer sees the ball in the hand |
     | ``drop_margin`` | 0.003 m | a held ball is dropped below ``gamma - drop_margin`` |
+    | ``scene`` | backend's | whose IR readings apply, and the scene of the env's own backend |
     | ``sensors`` | ``"ideal"`` | sensor profile of the env's own ``MujocoBackend`` |
     | ``randomize`` | None | ``True``, a dict or ``PhysicsRanges``: a new gripper per reset |
     | ``lateral_modes`` | skill default | ``(pair1, pair2)``, each ``"twist"`` or ``"shift"`` |
     | ``render_mode`` | None | ``"rgb_array"`` or ``"human"`` |
 
+    "Height", "above" and "below" here are the IR reading in the scene's lifting direction
+    (:data:`dexgrip.constants.IR_READINGS`, whose values are the thresholds' defaults; the
+    upright scene's are in the table above). In ``top_mounted`` the sensor looks down at a
+    ball hanging in the grasp: lifting lowers the reading and a drop raises it past ``gamma``.
+    There a ball on the support of ``rest`` already reads as in the hand (the sensor cannot
+    tell it from a gripped one), so ``lift`` has no meaningful reward on that scene.
+
     ## Version History
 
     * v0: initial version; the drop margin, sensor profiles and randomisation keep its
       semantics under ideal sensors (a held ball between ``gamma - drop_margin`` and
-      ``gamma`` is no longer a drop).
+      ``gamma`` is no longer a drop). On ``top_mounted`` the thresholds follow that scene's
+      IR readings (it used the upright scene's and reported a drop on the first step).
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array", "human"], "render_fps": 5}
@@ -125,12 +134,13 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
         *,
         backend: Backend | None = None,
         obs_mode: str = "discrete",
-        gamma: float = 0.083,
+        gamma: float | None = None,
         epsilon: float = 0.1,
-        bottom_height: float = 0.078,
+        bottom_height: float | None = None,
         max_descent: float = 0.010,
-        max_height: float = 0.13,
+        max_height: float | None = None,
         drop_margin: float = 0.003,
+        scene: str | None = None,
         lateral_modes: tuple[str, str] | None = None,
         sensors: str | SensorProfile | dict[str, Any] | None = None,
         randomize: bool | str | dict[str, Any] | PhysicsRanges | None = None,
@@ -141,32 +151,6 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
         self.skill = skill
         if obs_mode not in OBS_MODES:
             raise ValueError(f"unknown obs_mode {obs_mode!r}; choose one of {OBS_MODES}")
-        for name, value in (
-            ("gamma", gamma),
-            ("epsilon", epsilon),
-            ("bottom_height", bottom_height),
-            ("max_descent", max_descent),
-            ("max_height", max_height),
-            ("drop_margin", drop_margin),
-        ):
-            if not (isinstance(value, (int, float)) and math.isfinite(value)):
-                raise ValueError(f"{name}={value!r} must be a finite number")
-        if gamma <= 0 or bottom_height <= 0 or max_descent <= 0 or epsilon < 0:
-            raise ValueError(
-                f"need gamma > 0, bottom_height > 0, max_descent > 0 and epsilon >= 0; got "
-                f"gamma={gamma}, bottom_height={bottom_height}, max_descent={max_descent}, "
-                f"epsilon={epsilon}"
-            )
-        if not 0 <= drop_margin < gamma - bottom_height:
-            raise ValueError(
-                f"drop_margin={drop_margin} must be in [0, gamma - bottom_height = "
-                f"{gamma - bottom_height:.4f}) m"
-            )
-        if not bottom_height < gamma < max_height:
-            raise ValueError(
-                f"need bottom_height < gamma < max_height, got {bottom_height}, {gamma}, "
-                f"{max_height}"
-            )
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             modes = self.metadata["render_modes"]
             raise ValueError(f"unknown render_mode {render_mode!r}; choose one of {modes}")
@@ -178,17 +162,26 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
             self.mapping = ActionMapping(*lateral_modes)
         self._deltas = self.mapping.deltas.astype(np.int64)
         self.obs_mode = obs_mode
-        self.gamma = float(gamma)
-        self.epsilon = float(epsilon)
-        self.bottom_height = float(bottom_height)
-        self.max_descent = float(max_descent)
-        self.max_height = float(max_height)
-        self.drop_margin = float(drop_margin)
+        self._owns_backend = backend is None
+        self.backend = backend = own_backend(backend, sensors, scene)
+        try:
+            self.scene = _scene_of(backend, scene)
+            ir = IR_READINGS[self.scene]
+            self.lift_sign = ir.lift_sign
+            self.gamma = ir.gamma if gamma is None else gamma
+            self.epsilon = epsilon
+            self.bottom_height = ir.bottom_height if bottom_height is None else bottom_height
+            self.max_descent = max_descent
+            self.max_height = ir.max_height if max_height is None else max_height
+            self.drop_margin = drop_margin
+            self._check_thresholds()
+        except ValueError:
+            if self._owns_backend:
+                backend.close()
+            raise
         self.randomize = physics_ranges(randomize)
         self.render_mode = render_mode
         self.render_size = render_size
-        self._owns_backend = backend is None
-        self.backend = backend = own_backend(backend, sensors)
         require_randomizable(backend, self.randomize)
         self.grid = LevelGrid(np.asarray(backend.actor_low), np.asarray(backend.actor_high))
         self._axis = None if self.spec_.axis is None else np.asarray(self.spec_.axis)
@@ -248,12 +241,46 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
             return None
         return draw_physics(self.backend, self.randomize, self.np_random)
 
+    def _check_thresholds(self) -> None:
+        """Finite thresholds, ordered in the scene's lifting direction."""
+        names = ("gamma", "epsilon", "bottom_height", "max_descent", "max_height", "drop_margin")
+        for name in names:
+            value = getattr(self, name)
+            if isinstance(value, bool) or not (
+                isinstance(value, (int, float)) and math.isfinite(value)
+            ):
+                raise ValueError(f"{name}={value!r} must be a finite number")
+            setattr(self, name, float(value))
+        if self.gamma <= 0 or self.bottom_height <= 0 or self.max_height < 0:
+            raise ValueError(
+                f"IR readings must be >= 0 m with gamma, bottom_height > 0; got gamma="
+                f"{self.gamma}, bottom_height={self.bottom_height}, max_height={self.max_height}"
+            )
+        if self.max_descent <= 0 or self.epsilon < 0:
+            raise ValueError(
+                f"need max_descent > 0 and epsilon >= 0; got max_descent={self.max_descent}, "
+                f"epsilon={self.epsilon}"
+            )
+        way = "above" if self.lift_sign > 0 else "below"
+        span = self.lift_sign * (self.gamma - self.bottom_height)
+        if not (span > 0 and self.lift_sign * (self.max_height - self.gamma) > 0):
+            raise ValueError(
+                f"on the {self.scene} scene gamma must lie {way} bottom_height and max_height "
+                f"{way} gamma; got bottom_height={self.bottom_height}, gamma={self.gamma}, "
+                f"max_height={self.max_height}"
+            )
+        if not 0 <= self.drop_margin < span:
+            raise ValueError(
+                f"drop_margin={self.drop_margin} must be in [0, |gamma - bottom_height| = "
+                f"{span:.4f}) m"
+            )
+
     def continue_episode(self) -> tuple[np.ndarray, dict[str, Any]]:
         """Start an episode from wherever the backend is now, without resetting it.
 
         The hierarchy runs skills back to back on one gripper this way: the commanded levels
         are taken from the backend's current targets, and the ball counts as held if it is
-        above ``gamma``.
+        past ``gamma``.
         """
         state = self.backend.read()
         self._begin(state)
@@ -264,13 +291,24 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
         self._state = state
         self._held = self.spec_.kind != "lift" or self._in_hand(state.ball_height)
 
+    def _lift(self, height: float, reference: float) -> float:
+        """How far (m) ``height`` lies past ``reference`` in the lifting direction."""
+        return self.lift_sign * (height - reference)
+
     def _in_hand(self, height: float) -> bool:
         """The IR height says the ball is lifted and still in the hand."""
-        return self.gamma <= height <= self.max_height
+        return self._lift(height, self.gamma) >= 0 and self._lift(self.max_height, height) >= 0
 
     def _lost_grip(self, height: float) -> bool:
-        """The IR height says a held ball has left the hand (below the margin, or unseen)."""
-        return height < self.gamma - self.drop_margin or height > self.max_height
+        """The IR height says a held ball has left the hand (back past the margin, or unseen)."""
+        return (
+            self._lift(self.gamma, height) > self.drop_margin
+            or self._lift(height, self.max_height) > 0
+        )
+
+    def _on_bottom(self, height: float) -> bool:
+        """The IR height says the ball is down on its seat or support."""
+        return self._lift(self.bottom_height, height) >= 0
 
     def _apply(self, action: int) -> None:
         """Move the commanded levels by ``action`` and send them (no waiting)."""
@@ -338,19 +376,19 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
             angle = math.degrees(float(turn @ self._axis))  # an IMU glitch (NaN) counts as 0
         kind = self.spec_.kind
         if kind == "lower":
-            descent = prev.ball_height - height
-            fell = descent > self.max_descent or not (height <= self.max_height)  # or lost
+            descent = self._lift(prev.ball_height, height)
+            fell = descent > self.max_descent or not (self._lift(self.max_height, height) >= 0)
             terms = {
                 "fall": -1.0 if fell else 0.0,
                 "lifted": 0.0 if fell else self.epsilon,
                 "progress": 1000.0 * max(descent, 0.0),
             }
-            done = fell or height <= self.bottom_height
+            done = fell or self._on_bottom(height)
             return terms, angle, fell, done
         dropped = self._held and self._lost_grip(height)
         if lifted:
             self._held = True
-            progress = angle if kind == "rotate" else 1000.0 * (height - prev.ball_height)
+            progress = angle if kind == "rotate" else 1000.0 * self._lift(height, prev.ball_height)
             terms = {"below_gamma": 0.0, "lifted": self.epsilon, "progress": progress}
         else:
             terms = {"below_gamma": -1.0, "lifted": 0.0, "progress": 0.0}
@@ -366,7 +404,7 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
             "gyro": state.gyro,
             "angle_change": angle,
             "dropped": dropped,
-            "touching_bottom": state.ball_height <= self.bottom_height,
+            "touching_bottom": self._on_bottom(state.ball_height),
             "reward_terms": terms,
             "levels": self._levels.copy(),
             "time": state.time,
@@ -390,16 +428,29 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
 
 
 def own_backend(
-    backend: Backend | None, sensors: str | SensorProfile | dict[str, Any] | None
+    backend: Backend | None,
+    sensors: str | SensorProfile | dict[str, Any] | None,
+    scene: str | None = None,
 ) -> Backend:
-    """``backend``, or a new ``MujocoBackend`` with the ``sensors`` profile when it is None."""
+    """``backend``, or a new ``MujocoBackend`` of ``scene`` with the ``sensors`` profile."""
     if backend is not None:
         if sensors is not None:
             raise ValueError("sensors= configures the env's own backend; pass it to your backend")
         return backend
     from dexgrip.backends.mujoco_backend import MujocoBackend
 
-    return MujocoBackend(sensors=sensors)
+    return MujocoBackend(scene=scene or DEFAULT_SCENE, sensors=sensors)
+
+
+def _scene_of(backend: Backend, scene: str | None) -> str:
+    """The scene whose IR readings apply: ``scene``, else the backend's, else the default."""
+    own = getattr(backend, "scene", None)
+    if scene is not None and own is not None and scene != own:
+        raise ValueError(f"scene={scene!r} but the backend runs {own!r}; pass one of them")
+    name = scene or own or DEFAULT_SCENE
+    if name not in IR_READINGS:
+        raise ValueError(f"unknown scene {name!r}; choose one of {sorted(IR_READINGS)}")
+    return name
 
 
 def _finite(quat: np.ndarray) -> bool:

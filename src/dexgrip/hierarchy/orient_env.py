@@ -168,6 +168,12 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
         kwargs = dict(skill_kwargs or {})
         self.skill_envs = [SkillEnv(s, backend=backend, **kwargs) for s in SKILLS]
         first = self.skill_envs[0]
+        if first.lift_sign != 1:
+            self.close()
+            raise ValueError(
+                f"OrientEnv needs a scene in which lifting raises the IR reading (upright); "
+                f"{first.scene!r} has lift_sign {first.lift_sign}"
+            )
         #: commanded levels of the grasp posture, where skills start (``Option.stop_at_home``,
         #: ``Option.home_at_end``)
         home = backend.posture_targets("grasp")
