@@ -1,10 +1,10 @@
 """Benchmark of one full skill training run (prints figures; not a test).
 
-    python benchmarks/bench_skill_training.py [--skill rotate_right] [--budget 90]
+    python benchmarks/bench_skill_training.py [--skill rotate_right] [--max-actions 20000]
         [--observation measured]
 
 Trains ``--skill`` with :func:`dexgrip.training.skills.default_config` (hand-coded initial
-policy, varied starts, ``--budget`` wall seconds of online training) and reports:
+policy, varied starts, ``--max-actions`` online training actions) and reports:
 
 1. bytes of the Q table (``agent.memory_bytes()``, target < 50 MB) and visited states,
 2. env + agent steps/s during training: all low-level actions of the run (demonstrations and
@@ -40,11 +40,11 @@ def env_steps_per_s(skill: str, steps: int = 500) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--skill", default="rotate_right", help="skill to train")
-    parser.add_argument("--budget", type=float, default=90.0, help="time_budget_s of the run")
+    parser.add_argument("--max-actions", type=int, default=20000, help="online actions")
     parser.add_argument("--observation", choices=OBSERVATIONS, default=None, help="agent's view")
     parser.add_argument("--seed", type=int, default=0, help="training seed")
     args = parser.parse_args()
-    over: dict = {"time_budget_s": args.budget, "seed": args.seed}
+    over: dict = {"max_actions": args.max_actions, "seed": args.seed}
     if args.observation:
         over["observation"] = args.observation
     cfg = default_config(args.skill, **over)

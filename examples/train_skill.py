@@ -16,8 +16,8 @@ class Args:
     """one of dexgrip.SKILLS"""
     episodes: int = 300
     """training episodes"""
-    time_budget: float = 60.0
-    """wall seconds at most (0 = no limit)"""
+    max_actions: int = 20000
+    """online training actions at most (0 = episodes only)"""
     demo_episodes: int = 100
     """hand-coded rollouts that seed the table first (0 = learn from scratch)"""
     eval_episodes: int = 20
@@ -29,7 +29,7 @@ class Args:
 
 
 def parse(cls: type) -> object:
-    """A flag per dataclass field (``--time-budget``)."""
+    """A flag per dataclass field (``--max-actions``)."""
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     for f in dataclasses.fields(cls):
         p.add_argument("--" + f.name.replace("_", "-"), type=type(f.default), default=f.default)
@@ -43,7 +43,7 @@ def main() -> None:
     cfg = default_config(
         args.skill,
         episodes=args.episodes,
-        time_budget_s=args.time_budget or None,
+        max_actions=args.max_actions or None,
         demo_episodes=args.demo_episodes,
         seed=args.seed,
     )

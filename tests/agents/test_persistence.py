@@ -123,6 +123,18 @@ def test_file_layout_has_metadata_and_no_pickles(saved: Path) -> None:
     }
 
 
+def test_saving_an_agent_again_later_gives_the_same_bytes(
+    saved: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import time
+
+    agent = QLambda.load(saved)
+    real = time.time
+    monkeypatch.setattr(time, "time", lambda: real() + 86400.0)  # a day later
+    again = agent.save(saved.with_name("again.npz"))
+    assert again.read_bytes() == saved.read_bytes()
+
+
 def test_atomic_write_leaves_no_temp_files_and_keeps_old_file(
     saved: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:

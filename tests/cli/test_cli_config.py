@@ -53,11 +53,20 @@ def test_layers_in_order(tmp_path: Path) -> None:
     assert cfg.skill_config("lift").seed == 4 and cfg.skill_config("lower").seed == 11
 
 
-def test_per_skill_tables_and_no_time_budget() -> None:
-    cfg = resolve({"skill": {"time_budget_s": 0, "lift": {"episodes": 3, "alpha": 0.5}}})
+def test_per_skill_tables_and_no_action_budget() -> None:
+    cfg = resolve({"skill": {"max_actions": 0, "lift": {"episodes": 3, "alpha": 0.5}}})
     assert cfg.skill_config("lift").episodes == 3
-    assert cfg.skill_config("lift").time_budget_s is None
+    assert cfg.skill_config("lift").max_actions is None
     assert cfg.skill_config("lower").episodes != 3
+    assert resolve({}).skill_config("lower").max_actions == 20000
+
+
+@pytest.mark.parametrize(
+    "layer", [{"skill": {"time_budget_s": 90}}, {"skill": {"lift": {"time_budget_s": 0}}}]
+)
+def test_a_time_budget_names_its_replacement(layer: dict) -> None:
+    with pytest.raises(ConfigError, match="time_budget_s' was replaced by 'skill.max_actions'"):
+        resolve(layer)
 
 
 def test_schedules_as_inline_tables() -> None:

@@ -34,7 +34,7 @@ def test_quickstart(tmp_path: Path) -> None:
 
 def test_train_skill(tmp_path: Path) -> None:
     out = _run("train_skill.py", "--episodes", "2", "--demo-episodes", "0", "--eval-episodes",
-               "1", "--time-budget", "0", "--out", "a.npz", cwd=tmp_path)  # fmt: skip
+               "1", "--max-actions", "0", "--out", "a.npz", cwd=tmp_path)  # fmt: skip
     assert "saved a.npz" in out and (tmp_path / "a.npz").is_file()
 
 

@@ -119,7 +119,7 @@ def test_learned_skills_are_checkpointed_per_skill(tmp_path: Path) -> None:
         "skill": {
             "episodes": 2,
             "demo_episodes": 0,
-            "time_budget_s": 0,
+            "max_actions": 0,
             "max_steps": 5,
             "chain_prob": 0.0,
             "observation": "measured",

@@ -30,7 +30,7 @@ eval_episodes = 1
 [skill]
 episodes = 30
 demo_episodes = 0
-time_budget_s = 0
+max_actions = 0
 max_steps = 12
 chain_prob = 0.0
 observation = "measured"

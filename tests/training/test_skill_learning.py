@@ -42,7 +42,9 @@ from dexgrip.training.skills import (
         ("episodes", 2.5, "episodes"),
         ("drop_penalty", 1.0, "drop_penalty"),
         ("demo_alpha", 0.0, "demo_alpha"),
-        ("time_budget_s", 0.0, "time_budget_s"),
+        ("max_actions", 0, "max_actions"),
+        ("max_actions", 2.5, "max_actions"),
+        ("max_actions", True, "max_actions"),
         ("seed", None, "seed"),
     ],
 )
@@ -193,7 +195,7 @@ def test_rotate_right_learned_beats_random(capsys: pytest.CaptureFixture[str]) -
         chain_prob=0.0,
         continue_prob=0.0,
         warmup_steps=0,
-        time_budget_s=None,
+        max_actions=None,
         seed=1,
     )
     res = train_skill("rotate_right", cfg)
@@ -265,6 +267,22 @@ def test_train_skills_in_two_processes_returns_loadable_agents(tmp_path) -> None
         assert again.table.n_rows == res.agent.table.n_rows > 0
     assert isinstance(results["rotate_left"].agent, QLambda)
     assert type(results["lower"].agent).__name__ == "Sarsa"
+
+
+def test_action_budget_gives_the_same_bytes_whatever_the_workers(tmp_path) -> None:
+    budget = 40
+    tiny = {"episodes": 1000, "max_actions": budget, "max_steps": 8, "demo_episodes": 1}
+    skills = ["lift", "rotate_right"]
+    configs = {s: default_config(s, **tiny) for s in skills}
+    one = train_skills(skills, configs, out_dir=tmp_path / "one", workers=1)
+    two = train_skills(skills, configs, out_dir=tmp_path / "two", workers=2)
+    for s in skills:
+        assert (tmp_path / "one" / f"{s}.npz").read_bytes() == (
+            tmp_path / "two" / f"{s}.npz"
+        ).read_bytes()
+        lengths = one[s].episodes.lengths  # stopped after the episode that reached the budget
+        assert lengths.sum() >= budget > lengths[:-1].sum()
+        assert np.array_equal(lengths, two[s].episodes.lengths)
 
 
 def test_train_skills_rejects_bad_requests(tmp_path) -> None:

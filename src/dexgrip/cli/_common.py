@@ -86,7 +86,7 @@ CONFIG_FLAGS: dict[str, tuple[str, str]] = {
     "eval_episodes": ("orient", "eval_episodes"),
     "start": ("orient", "start"),
     "skill_episodes": ("skill", "episodes"),
-    "skill_time_budget": ("skill", "time_budget_s"),
+    "skill_max_actions": ("skill", "max_actions"),
     "randomize": ("randomize", "evaluate"),
     "sensors": ("randomize", "sensors"),
 }
@@ -142,11 +142,11 @@ def add_config_flags(p: argparse.ArgumentParser, *, skills: bool = True) -> None
             "--skill-episodes", type=nonneg_int, default=None, help="training episodes per skill"
         )
         g.add_argument(
-            "--skill-time-budget",
-            type=float,
+            "--skill-max-actions",
+            type=nonneg_int,
             default=None,
-            metavar="S",
-            help="wall seconds per skill (0 = none; needed for exact --resume)",
+            metavar="N",
+            help="online training actions per skill (default 20000; 0 = episodes only)",
         )
         g.add_argument(
             "--skill-eval-episodes",

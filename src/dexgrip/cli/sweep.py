@@ -177,7 +177,7 @@ def _layer(trial: dict[str, Any], spec: dict[str, Any]) -> dict[str, Any]:
         layer["skill"] = dict(params)
         if "episodes" in spec:
             layer["skill"]["episodes"] = spec["episodes"]
-        layer["skill"].setdefault("time_budget_s", 0)
+        layer["skill"].setdefault("max_actions", 0)  # the spec's episodes decide
     return layer
 
 

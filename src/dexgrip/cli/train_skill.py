@@ -47,7 +47,11 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=seed_int, default=None, help="seed (default 0)")
     p.add_argument("--episodes", type=nonneg_int, default=None, help="training episodes")
     p.add_argument(
-        "--time-budget", type=float, default=None, metavar="S", help="wall s limit (0 = none)"
+        "--max-actions",
+        type=nonneg_int,
+        default=None,
+        metavar="N",
+        help="online training actions (default 20000; 0 = episodes only)",
     )
     p.add_argument(
         "--eval-episodes", type=positive_int, default=20, help="greedy evaluation episodes"
@@ -78,8 +82,8 @@ def cmd_train_skill(args: argparse.Namespace) -> int:
     flags: dict = {}
     if args.episodes is not None:
         flags["episodes"] = args.episodes
-    if args.time_budget is not None:
-        flags["time_budget_s"] = args.time_budget
+    if args.max_actions is not None:
+        flags["max_actions"] = args.max_actions
     sets = parse_set([f"skill.{s}" for s in args.set or []])
     layer = merge(merge(layer, {"skill": flags}), sets)
     if args.seed is not None:

@@ -11,11 +11,11 @@ A config file has three tables; every key is optional (defaults below)::
     qualify_episodes = 120    # high-level trials per learned skill against its gait (0 = keep all)
 
     [orient]                  # dexgrip.training.hierarchical.OrientTrainingConfig (not seed)
-    episodes = 50
+    episodes = 60
     eval_episodes = 1000
 
     [skill]                   # dexgrip.training.skills.SkillTrainingConfig, for every skill
-    time_budget_s = 90.0      # wall s per skill; 0 = no limit (needed for exact --resume)
+    max_actions = 20000       # online training actions per skill; 0 = episodes only
     [skill.rotate_right]      # ... and for one skill
     episodes = 2000
 
@@ -80,7 +80,7 @@ RUN_DEFAULTS: dict[str, Any] = {
 QUICK: dict[str, Any] = {
     "run": {"skill_eval_episodes": 10, "qualify_episodes": 20},
     "orient": {"episodes": 60, "eval_episodes": 30},
-    "skill": {"time_budget_s": 30.0},
+    "skill": {"max_actions": 6000},
     "randomize": {"episodes": 20},
 }
 
@@ -171,8 +171,8 @@ class PipelineConfig:
         kw = {**self.skill, **self.per_skill.get(skill, {})}
         data = default_config(skill).to_dict()
         data.update(kw)
-        if data.get("time_budget_s") in (0, False):
-            data["time_budget_s"] = None  # TOML has no null: 0 or false = no time budget
+        if data.get("max_actions") in (0, False):
+            data["max_actions"] = None  # TOML has no null: 0 or false = episodes only
         data["seed"] = self.seed + SKILLS.index(skill)
         return SkillTrainingConfig.from_dict(data)
 
@@ -359,6 +359,11 @@ def resolve(layer: Mapping[str, Any], *, source: str = "config") -> PipelineConf
     common: dict[str, Any] = {}
     per: dict[str, dict[str, Any]] = {}
     for k, v in layer.get("skill", {}).items():
+        if k == "time_budget_s" or (isinstance(v, Mapping) and "time_budget_s" in v):
+            raise ConfigError(
+                f"{source}: 'skill.time_budget_s' was replaced by 'skill.max_actions' (skill "
+                "budgets count environment actions, so a run does not depend on the machine)"
+            )
         if k in SKILLS:
             if not isinstance(v, Mapping):
                 raise ConfigError(f"{source}: skill.{k} must be a table ([skill.{k}])")

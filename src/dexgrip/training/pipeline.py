@@ -24,9 +24,9 @@
 5. Write ``orient_agent.npz``, curves (CSV), plots (PNG) and ``summary.json``.
 
 With the same config and seed, a run resumed after ``kill -9`` ends with the same summary and
-curves as an uninterrupted one (``tests/training/test_pipeline.py``), except wall times and
-skills trained under a wall-clock ``time_budget_s`` (set ``skill.time_budget_s = 0`` for exact
-resumes of learned skills).
+curves as an uninterrupted one (``tests/training/test_pipeline.py``), wall times aside: every
+budget counts actions or episodes, so the agents are the same bytes whatever the machine's load
+and the number of worker processes.
 """
 
 from __future__ import annotations

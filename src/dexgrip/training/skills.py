@@ -154,7 +154,10 @@ class SkillTrainingConfig:
             every visited state where it still has ``q_init``, so that the frozen greedy policy
             holds still instead of trying an untried (random) action where nothing it tried
             was better than ``q_init``.
-        time_budget_s: stop online training after this many wall seconds (None = no limit).
+        max_actions: the budget of online training in environment actions: it stops after
+            the episode in which the agent's actions reach this (None = ``episodes`` only).
+            Demonstrations are not counted. A budget in actions, not seconds, keeps the result
+            independent of the machine and its load.
         observation: what the agent sees: ``"measured"`` (the env's observation, the level
             nearest each measured actor position, as in the paper), ``"commanded"`` (the
             commanded levels, ``info["levels"]``) or ``"both"`` (24 levels). See
@@ -185,7 +188,7 @@ class SkillTrainingConfig:
     demo_sweeps: int = 3
     demo_alpha: float = 0.5
     pause_tiebreak: bool = True
-    time_budget_s: float | None = None
+    max_actions: int | None = None
     observation: str = "measured"
     seed: int = 0
 
@@ -236,10 +239,12 @@ class SkillTrainingConfig:
             raise ValueError(f"drop_penalty must be <= 0, got {self.drop_penalty}")
         if not 0.0 < self.demo_alpha <= 1.0:
             raise ValueError(f"demo_alpha must lie in (0, 1], got {self.demo_alpha}")
-        if self.time_budget_s is not None and not (
-            isinstance(self.time_budget_s, int | float) and self.time_budget_s > 0
+        if self.max_actions is not None and (
+            isinstance(self.max_actions, bool)
+            or not isinstance(self.max_actions, int | np.integer)
+            or self.max_actions < 1
         ):
-            raise ValueError(f"time_budget_s must be > 0 or None, got {self.time_budget_s!r}")
+            raise ValueError(f"max_actions must be an integer >= 1 or None, got {self.max_actions}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int | np.integer):
             raise ValueError(f"seed must be an integer, got {self.seed!r}")
 
@@ -256,6 +261,11 @@ class SkillTrainingConfig:
         """Inverse of :meth:`to_dict`; unknown keys are a ``ValueError``."""
         known = set(cls.__dataclass_fields__)
         unknown = set(data) - known
+        if "time_budget_s" in unknown:
+            raise ValueError(
+                "time_budget_s is gone: skill budgets count environment actions; use "
+                f"max_actions (default {DEFAULT_MAX_ACTIONS})"
+            )
         if unknown:
             raise ValueError(f"unknown config keys {sorted(unknown)}; known: {sorted(known)}")
         kw = dict(data)
@@ -263,6 +273,10 @@ class SkillTrainingConfig:
             if isinstance(kw.get(name), Mapping):
                 kw[name] = schedule_from_dict(dict(kw[name]))
         return cls(**kw)
+
+
+#: Online training actions per skill in :func:`default_config`.
+DEFAULT_MAX_ACTIONS = 20_000
 
 
 def default_config(skill: str, **overrides: Any) -> SkillTrainingConfig:
@@ -284,7 +298,7 @@ def default_config(skill: str, **overrides: Any) -> SkillTrainingConfig:
         progress_clip=25.0,
         demo_episodes=100,
         demo_sweeps=3,
-        time_budget_s=90.0,
+        max_actions=DEFAULT_MAX_ACTIONS,
         observation="both",
     )
     if kind == "lift":
@@ -710,12 +724,14 @@ def train_skill(
                 alpha=cfg.demo_alpha,
                 seed=cfg.seed + 7919,
             )
-        deadline = None if cfg.time_budget_s is None else t0 + cfg.time_budget_s
+        spent = 0  # online actions
 
         def cb(stats: EpisodeStats) -> bool | None:
+            nonlocal spent
+            spent += stats.length
             if callback is not None and callback(stats) is False:
                 return False
-            if deadline is not None and time.perf_counter() > deadline:
+            if cfg.max_actions is not None and spent >= cfg.max_actions:
                 return False
             return None
 
@@ -1068,14 +1084,14 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--eval-episodes", type=int, default=30, help="episodes per policy")
     parser.add_argument("--seed", type=int, default=0, help="training seed")
     parser.add_argument("--eval-seed", type=int, default=123, help="evaluation seed")
-    parser.add_argument("--budget", type=float, default=None, help="override time_budget_s")
+    parser.add_argument("--max-actions", type=int, default=None, help="override max_actions")
     parser.add_argument("--no-demos", action="store_true", help="no hand-coded initial policy")
     parser.add_argument("--observation", choices=OBSERVATIONS, default=None, help="agent's view")
     args = parser.parse_args(argv)
     names = list(SKILLS) if args.skills == "all" else args.skills.split(",")
     over: dict[str, Any] = {"seed": args.seed}
-    if args.budget is not None:
-        over["time_budget_s"] = args.budget
+    if args.max_actions is not None:
+        over["max_actions"] = args.max_actions
     if args.no_demos:
         over["demo_episodes"] = 0
     if args.observation is not None:
