@@ -6,9 +6,10 @@ python tools/skills_in_context.py RUN [--episodes 60] [--explore 0.3] [--seed 42
 For the gaits alone and then for each skill of ``RUN/skills`` swapped in alone (the other
 seven stay gaits), ``--episodes`` tasks of ``dexgrip/Orient-v0`` from ``--seed`` are run by
 the hand-coded high level with ``--explore`` random options
-(``dexgrip.hierarchy.qualify.trial_in_context``, the trial that qualification runs, without
-its one-by-one acceptance). Prints a Markdown table: success, drops in all tasks, and the
-median low-level actions per task. The learned options are frozen as today's
+(``dexgrip.training.qualify.trial_in_context``, the trial that qualification runs, without
+its one-by-one acceptance). Prints a Markdown table: success, drops in all tasks, the
+median low-level actions per task, and the runs of the swapped-in skill with the drops charged
+to them. The learned options are frozen as today's
 ``dexgrip.training.pipeline.learned_option`` freezes them (a run frozen before
 ``home_at_end`` ended them with ``--learned home_at_end=false --learned
 stop_at_home=true``), with the ``--learned`` changes.
@@ -25,8 +26,8 @@ import numpy as np
 
 from dexgrip.constants import SKILLS
 from dexgrip.hierarchy import OptionSet, hand_coded_option
-from dexgrip.hierarchy.qualify import trial_in_context
 from dexgrip.training.pipeline import learned_option, load_run_config
+from dexgrip.training.qualify import trial_in_context
 
 
 def main() -> None:
@@ -53,24 +54,32 @@ def main() -> None:
     overrides = dict(cfg.option)
 
     hand = [hand_coded_option(s, **overrides) for s in SKILLS]
-    print(f"| options | success | drops in {args.episodes} tasks | median low-level actions |")
-    print("| --- | --- | --- | --- |")
+    print(
+        f"| options | success | drops in {args.episodes} tasks | median low-level actions "
+        "| runs of the skill | drops in its runs |"
+    )
+    print("| --- | --- | --- | --- | --- | --- |")
     for name in ("gaits only", *SKILLS):
         options = [
             dataclasses.replace(learned_option(skills_dir, s, cfg), **changes) if s == name else o
             for s, o in zip(SKILLS, hand, strict=True)
         ]
-        res = trial_in_context(
+        trial = trial_in_context(
             OptionSet(options),
             args.episodes,
             seed=args.seed,
             explore=args.explore,
             env_kwargs=cfg.orient.margins(),
         )
+        res = trial.episodes
         label = name if name == "gaits only" else f"learned `{name}`"
+        own = "| | " if name == "gaits only" else ""
+        if not own:
+            k = SKILLS.index(name)
+            own = f"| {int(trial.runs[:, k].sum())} | {int(trial.drops[:, k].sum())} "
         print(
             f"| {label} | {res.success.mean():.1%} | {int(res.drops.sum())} "
-            f"| {np.median(res.low_level_actions):g} |",
+            f"| {np.median(res.low_level_actions):g} {own}|",
             flush=True,
         )
 

@@ -9,6 +9,7 @@ A config file has three tables; every key is optional (defaults below)::
     checkpoint_every = 5      # high-level episodes between checkpoints
     skill_eval_episodes = 20  # greedy evaluation episodes per learned skill
     qualify_episodes = 120    # high-level trials per learned skill against its gait (0 = keep all)
+    qualify_confirm_episodes = 500  # trials that confirm a skill not worse in the first ones
 
     [orient]                  # dexgrip.training.hierarchical.OrientTrainingConfig (not seed)
     episodes = 60
@@ -74,11 +75,12 @@ RUN_DEFAULTS: dict[str, Any] = {
     "checkpoint_every": 5,
     "skill_eval_episodes": 20,
     "qualify_episodes": 120,
+    "qualify_confirm_episodes": 500,
 }
 
 #: The ``--quick`` preset: a few minutes on two cores.
 QUICK: dict[str, Any] = {
-    "run": {"skill_eval_episodes": 10, "qualify_episodes": 20},
+    "run": {"skill_eval_episodes": 10, "qualify_episodes": 20, "qualify_confirm_episodes": 0},
     "orient": {"episodes": 60, "eval_episodes": 30},
     "skill": {"max_actions": 6000},
     "randomize": {"episodes": 20},
@@ -127,6 +129,7 @@ class PipelineConfig:
     checkpoint_every: int = 5
     skill_eval_episodes: int = 20
     qualify_episodes: int = 120
+    qualify_confirm_episodes: int = 500
     orient: OrientTrainingConfig = field(default_factory=OrientTrainingConfig)
     skill: Mapping[str, Any] = field(default_factory=dict)
     per_skill: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
@@ -336,6 +339,7 @@ def resolve(layer: Mapping[str, Any], *, source: str = "config") -> PipelineConf
         ("checkpoint_every", 1),
         ("skill_eval_episodes", 1),
         ("qualify_episodes", 0),
+        ("qualify_confirm_episodes", 0),
     ):
         if run[k] < low:
             raise ConfigError(f"run.{k} = {run[k]}: must be >= {low}")
@@ -400,6 +404,7 @@ def resolve(layer: Mapping[str, Any], *, source: str = "config") -> PipelineConf
         checkpoint_every=run["checkpoint_every"],
         skill_eval_episodes=run["skill_eval_episodes"],
         qualify_episodes=run["qualify_episodes"],
+        qualify_confirm_episodes=run["qualify_confirm_episodes"],
         orient=orient,
         skill=common,
         per_skill=per,

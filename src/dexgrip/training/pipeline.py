@@ -421,8 +421,8 @@ def freeze_options(folder: RunFolder, cfg: PipelineConfig) -> Any:
 
 
 def _qualified(folder: RunFolder, opts: Any, cfg: PipelineConfig) -> Any:
-    """Keep each learned skill only if it does better than its gait in context
-    (:func:`dexgrip.hierarchy.qualify.qualify_options`); the report goes to
+    """Keep each learned skill only where it is not worse than its gait in the task
+    (:func:`dexgrip.training.qualify.qualify_options`); the report goes to
     ``options/qualification.json``.
 
     A skill whose own greedy evaluation dropped the ball in more than
@@ -433,7 +433,7 @@ def _qualified(folder: RunFolder, opts: Any, cfg: PipelineConfig) -> Any:
     from dataclasses import asdict
 
     from dexgrip.hierarchy import OptionSet, hand_coded_option
-    from dexgrip.hierarchy.qualify import qualify_options
+    from dexgrip.training.qualify import MIN_RUNS, qualify_options
 
     screened, rejected = [], {}
     for option in opts:
@@ -446,10 +446,10 @@ def _qualified(folder: RunFolder, opts: Any, cfg: PipelineConfig) -> Any:
             screened.append(option)
     candidates = OptionSet(screened)
     candidates.files = {s: f for s, f in opts.files.items() if s not in rejected}
-    episodes = cfg.qualify_episodes
     chosen, report = qualify_options(
         candidates,
-        episodes=episodes,
+        episodes=cfg.qualify_episodes,
+        confirm_episodes=cfg.qualify_confirm_episodes,
         seed=cfg.seed + 7919,
         env_kwargs=cfg.orient.margins(),
         hand_overrides=dict(cfg.option),
@@ -458,10 +458,20 @@ def _qualified(folder: RunFolder, opts: Any, cfg: PipelineConfig) -> Any:
     atomic_write_json(
         folder.options_dir / "qualification.json",
         {
-            "episodes": episodes,
+            "episodes": cfg.qualify_episodes,
+            "confirm_episodes": cfg.qualify_confirm_episodes,
+            "min_runs": MIN_RUNS,
             "max_skill_drop_rate": MAX_SKILL_DROP_RATE,
             "screened_out": rejected,
-            "skills": [asdict(r) for r in report],
+            "skills": [
+                {
+                    "skill": r.skill,
+                    "kept_learned": r.kept_learned,
+                    "reason": r.reason,
+                    "stages": [asdict(c) for c in r.stages],
+                }
+                for r in report
+            ],
         },
     )
     return chosen

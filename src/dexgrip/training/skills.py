@@ -337,7 +337,7 @@ class VariedStarts(gym.Wrapper):
     With probability ``task_prob`` an episode starts where the hierarchy would hand the ball
     to this skill: an :class:`~dexgrip.hierarchy.OrientEnv` on the same backend, started from
     the seat with a random orientation, runs the hand-coded options under the rule policy
-    with :data:`TASK_EXPLORE` random choices (as in :mod:`dexgrip.hierarchy.qualify`) for the
+    with :data:`TASK_EXPLORE` random choices (as in :mod:`dexgrip.training.qualify`) for the
     lift and ``0..task_options`` further options; the skill then continues from there if the
     ball is held and the task not yet done (5 tries, then a chained or fresh start), with the
     commanded levels and the ball pose the options left. The options and the high-level
@@ -445,7 +445,7 @@ class VariedStarts(gym.Wrapper):
     def _task_start(self) -> bool:
         """Play the hierarchy up to a hand-over (module docstring); whether the ball is held."""
         from dexgrip.hierarchy import OptionSet, OrientEnv
-        from dexgrip.hierarchy.qualify import ExploringRulePolicy
+        from dexgrip.hierarchy.rule import ExploringRulePolicy
 
         if self._task_env is None:
             self._task_env = OrientEnv(

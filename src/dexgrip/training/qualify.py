@@ -1,0 +1,315 @@
+"""Qualify learned skills in the task before they are frozen into options.
+
+A learned skill can be good from its own training starts and still drop the ball when it runs
+after another skill. Each learned option is therefore tried, one skill at a time in paper
+order, in the hierarchy it will serve: the options accepted so far, hand-coded gaits for the
+rest, on random starts, with :class:`~dexgrip.hierarchy.rule.ExploringRulePolicy` choosing:
+the hand-coded high level, except that with probability ``explore`` a uniformly random option
+that can start runs instead (high-level learning tries every option in every state it
+reaches, so a skill must survive the sequences the rule never makes).
+
+**Judged fairly** (:func:`compare`): the learned option and its gait are compared on the same
+starts (trial ``k`` of both begins from the same orientation), and every drop and low-level
+action is charged to the option that was running (:class:`OptionLedger`). A learned option is
+kept when it is not worse on any measure: drops per run of the option, tasks solved (paired),
+and the median of the paired differences in low-level actions per task; a tie is a tie, not a
+loss. An option that ran fewer than ``min_runs`` times (:data:`MIN_RUNS`) in its last trial
+gave no evidence: its gait stays.
+
+**In two stages**: first on ``episodes`` starts; an option that is worse there keeps its gait
+at once, one that is not is confirmed on ``confirm_episodes`` starts (the first ``episodes``
+of them are the same tasks) and kept only if it is still not worse. Because each trial holds
+the options accepted before it, interactions between learned skills are tried too. The
+report gives every count and, for the reader, one-sided p-values of the three "worse" tests
+(:func:`p_more_drops`, :func:`p_greater`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from dexgrip.constants import SKILLS
+from dexgrip.hierarchy.options import OptionSet
+from dexgrip.hierarchy.rule import ExploringRulePolicy
+from dexgrip.training.hierarchical import OrientEpisodes, evaluate_orient
+
+__all__ = [
+    "MIN_RUNS",
+    "Comparison",
+    "OptionLedger",
+    "Qualification",
+    "Trial",
+    "binomial_tail",
+    "compare",
+    "p_greater",
+    "p_more_drops",
+    "qualify_options",
+    "trial_in_context",
+]
+
+#: Fewest runs of a learned option in its confirming trial that count as evidence.
+MIN_RUNS = 30
+
+
+# --- statistics ---------------------------------------------------------------------------
+def binomial_tail(k: int, n: int, p: float) -> float:
+    """``P(X >= k)`` for ``X ~ Binomial(n, p)`` (exact)."""
+    if k <= 0:
+        return 1.0
+    if k > n:
+        return 0.0
+    return min(1.0, sum(math.comb(n, i) * p**i * (1.0 - p) ** (n - i) for i in range(k, n + 1)))
+
+
+def p_more_drops(drops: int, runs: int, base_drops: int, base_runs: int) -> float:
+    """One-sided exact p-value that an option drops the ball more often per run than the
+    base: given all ``drops + base_drops`` drops, the option's share under equal rates is
+    ``Binomial(total, runs / (runs + base_runs))``."""
+    total = drops + base_drops
+    if total == 0 or runs + base_runs == 0:
+        return 1.0
+    return binomial_tail(drops, total, runs / (runs + base_runs))
+
+
+def p_greater(wins: int, losses: int) -> float:
+    """One-sided sign-test p-value that ``wins`` out of ``wins + losses`` untied pairs is
+    more than chance (ties left out): the paired actions and McNemar's test of success."""
+    return binomial_tail(wins, wins + losses, 0.5)
+
+
+# --- trials -------------------------------------------------------------------------------
+class OptionLedger(gym.Wrapper):
+    """Charges each high-level step's low-level actions and drop to the option that ran.
+
+    ``runs``, ``drops`` and ``actions`` hold one row per episode (from ``reset``) and one
+    column per option in paper order; an option that was chosen but could not start (it held
+    still one control period) is not charged.
+    """
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        self.runs: list[np.ndarray] = []
+        self.drops: list[np.ndarray] = []
+        self.actions: list[np.ndarray] = []
+
+    def reset(self, **kwargs: Any) -> Any:
+        for rows in (self.runs, self.drops, self.actions):
+            rows.append(np.zeros(len(SKILLS), dtype=np.int64))
+        return self.env.reset(**kwargs)
+
+    def step(self, action: Any) -> Any:
+        a = int(action)
+        started = bool(self.env.unwrapped.action_mask()[a])
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        if started:
+            self.runs[-1][a] += 1
+            self.drops[-1][a] += int(bool(info["dropped"]))
+            self.actions[-1][a] += int(info["duration"])
+        return obs, reward, terminated, truncated, info
+
+
+@dataclass(frozen=True)
+class Trial:
+    """A trial's tasks (``OrientEpisodes``) and its per-task, per-option charges
+    (``(tasks, 8)`` arrays: runs, drops, low-level actions)."""
+
+    episodes: OrientEpisodes
+    runs: np.ndarray
+    drops: np.ndarray
+    actions: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.episodes)
+
+    def head(self, tasks: int) -> Trial:
+        """The first ``tasks`` tasks (a trial with the same seed that stopped there)."""
+        if tasks > len(self):
+            raise ValueError(f"the trial has {len(self)} tasks, not {tasks}")
+        rows = self.episodes.rows()[:tasks]
+        return Trial(
+            OrientEpisodes.from_rows(rows),
+            self.runs[:tasks],
+            self.drops[:tasks],
+            self.actions[:tasks],
+        )
+
+
+def trial_in_context(
+    options: OptionSet,
+    episodes: int,
+    *,
+    seed: int,
+    explore: float = 0.3,
+    env_kwargs: dict[str, Any] | None = None,
+) -> Trial:
+    """``episodes`` tasks of ``dexgrip/Orient-v0`` (starts from ``seed``) over ``options``,
+    chosen by :class:`ExploringRulePolicy`, with every option's charges.
+
+    The tie-break generators of the learned policies are reseeded, so two trials with the same
+    seed differ only where their options do, and the first ``n`` tasks of a longer trial are
+    the tasks of a trial of ``n``.
+    """
+    for option in options:
+        rng = getattr(option.policy, "rng", None)
+        if isinstance(rng, np.random.Generator):
+            option.policy.rng = np.random.default_rng(seed)
+    env = OptionLedger(gym.make("dexgrip/Orient-v0", options=options, **dict(env_kwargs or {})))
+    policy = ExploringRulePolicy(explore, seed + 1)  # its own stream, not the starts'
+    try:
+        res = evaluate_orient(env, policy, episodes, seed=seed)
+    finally:
+        env.close()
+    shape = (len(res), len(SKILLS))
+    charges = (env.runs, env.drops, env.actions)
+    return Trial(res, *(np.asarray(rows, dtype=np.int64).reshape(shape) for rows in charges))
+
+
+# --- judging ------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Comparison:
+    """A learned option against its gait on the same ``tasks`` starts.
+
+    Runs and drops are the option's own; success and low-level actions are per task.
+    ``low_level_difference``: median over tasks of (learned - gait) low-level actions.
+    ``p_*``: one-sided p-values that the learned option is worse (drops per run, more
+    low-level actions in the paired tasks, fewer tasks solved).
+    """
+
+    skill: str
+    tasks: int
+    learned_runs: int
+    learned_drops: int
+    hand_runs: int
+    hand_drops: int
+    learned_success: float
+    hand_success: float
+    learned_low_level: float
+    hand_low_level: float
+    low_level_difference: float
+    p_more_drops: float
+    p_more_actions: float
+    p_less_success: float
+
+    @property
+    def learned_drop_rate(self) -> float:
+        return self.learned_drops / self.learned_runs if self.learned_runs else math.nan
+
+    @property
+    def hand_drop_rate(self) -> float:
+        return self.hand_drops / self.hand_runs if self.hand_runs else 0.0
+
+    @property
+    def worse_on(self) -> list[str]:
+        """The measures on which the learned option is worse (empty: not worse on any)."""
+        worse = []
+        if self.learned_drops and self.learned_drop_rate > self.hand_drop_rate:
+            worse.append("drops per run")
+        if self.learned_success < self.hand_success:
+            worse.append("success")
+        if self.low_level_difference > 0:
+            worse.append("low-level actions")
+        return worse
+
+
+def compare(learned: Trial, hand: Trial, skill: str) -> Comparison:
+    """Judge ``skill``'s learned option (``learned``) against the trial with its gait
+    (``hand``) on the same starts."""
+    if len(learned) != len(hand):
+        raise ValueError(f"trials of {len(learned)} and {len(hand)} tasks are not paired")
+    k = SKILLS.index(skill)
+    lo, ho = learned.episodes, hand.episodes
+    diff = lo.low_level_actions - ho.low_level_actions
+    runs, drops = int(learned.runs[:, k].sum()), int(learned.drops[:, k].sum())
+    base_runs, base_drops = int(hand.runs[:, k].sum()), int(hand.drops[:, k].sum())
+    return Comparison(
+        skill=skill,
+        tasks=len(learned),
+        learned_runs=runs,
+        learned_drops=drops,
+        hand_runs=base_runs,
+        hand_drops=base_drops,
+        learned_success=float(lo.success.mean()),
+        hand_success=float(ho.success.mean()),
+        learned_low_level=float(np.median(lo.low_level_actions)),
+        hand_low_level=float(np.median(ho.low_level_actions)),
+        low_level_difference=float(np.median(diff)),
+        p_more_drops=p_more_drops(drops, runs, base_drops, base_runs),
+        p_more_actions=p_greater(int((diff > 0).sum()), int((diff < 0).sum())),
+        p_less_success=p_greater(
+            int((ho.success & ~lo.success).sum()), int((lo.success & ~ho.success).sum())
+        ),
+    )
+
+
+@dataclass(frozen=True)
+class Qualification:
+    """Outcome of one skill: kept or not, why, and its comparison at each stage."""
+
+    skill: str
+    kept_learned: bool
+    reason: str
+    stages: tuple[Comparison, ...]
+
+
+def _verdict(cmp: Comparison, final: bool, min_runs: int) -> tuple[bool, str]:
+    if cmp.worse_on:
+        return False, f"worse on {', '.join(cmp.worse_on)} in {cmp.tasks} tasks"
+    if cmp.learned_runs == 0:
+        return False, f"never ran in {cmp.tasks} tasks"
+    if not final:
+        return True, ""
+    if cmp.learned_runs < min_runs:
+        return False, f"ran {cmp.learned_runs} times in {cmp.tasks} tasks (< {min_runs})"
+    return True, f"not worse on any measure in {cmp.tasks} tasks"
+
+
+def qualify_options(
+    learned: OptionSet,
+    *,
+    episodes: int = 120,
+    confirm_episodes: int = 500,
+    seed: int = 12345,
+    explore: float = 0.3,
+    min_runs: int = MIN_RUNS,
+    env_kwargs: dict[str, Any] | None = None,
+    hand_overrides: dict[str, Any] | None = None,
+) -> tuple[OptionSet, list[Qualification]]:
+    """Per skill, the learned option or its gait: the learned one where it is not worse in
+    the task (module docstring). ``confirm_episodes`` <= ``episodes`` judges in one stage.
+
+    The learned policies' tie-break generators are reseeded for each trial (they only break
+    ties between equal Q values); callers that need them afterwards should save them first.
+    """
+    if episodes < 1:
+        raise ValueError(f"episodes must be >= 1, got {episodes}")
+    sizes = (episodes,) if confirm_episodes <= episodes else (episodes, confirm_episodes)
+    kwargs = {"seed": seed, "explore": explore, "env_kwargs": dict(env_kwargs or {})}
+    chosen = list(OptionSet.hand_coded(**(hand_overrides or {})))
+    base = trial_in_context(OptionSet(chosen), episodes, **kwargs)
+    report = []
+    for i, skill in enumerate(SKILLS):
+        if learned[i].source == "hand_coded":
+            continue
+        candidate = [learned[i] if j == i else o for j, o in enumerate(chosen)]
+        stages, keep, reason = [], False, ""
+        for n in sizes:
+            if len(base) < n:  # the longer base trial starts with the same tasks
+                base = trial_in_context(OptionSet(chosen), n, **kwargs)
+            trial = trial_in_context(OptionSet(candidate), n, **kwargs)
+            stages.append(compare(trial, base.head(n), skill))
+            keep, reason = _verdict(stages[-1], n == sizes[-1], min_runs)
+            if not keep:
+                break
+        report.append(Qualification(skill, keep, reason, tuple(stages)))
+        if keep:
+            chosen, base = candidate, trial
+    result = OptionSet(chosen)
+    result.files = {
+        s: f for s, f in learned.files.items() if result[SKILLS.index(s)].source == "agent"
+    }
+    return result, report

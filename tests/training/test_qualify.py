@@ -1,0 +1,190 @@
+"""Learned skills are qualified in the task, against their gaits, before they are frozen."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import dexgrip
+from dexgrip.envs.actions import pair_to_action
+from dexgrip.envs.scripted import HandCodedSkill
+from dexgrip.hierarchy import Option, OptionSet, hand_coded_option
+from dexgrip.hierarchy.rule import ExploringRulePolicy, QuadrantRulePolicy
+from dexgrip.training.hierarchical import OrientEpisodes, evaluate_orient
+from dexgrip.training.qualify import (
+    Trial,
+    binomial_tail,
+    compare,
+    p_greater,
+    p_more_drops,
+    qualify_options,
+    trial_in_context,
+)
+
+
+class OpenHand:
+    """A 'learned' rotation that opens the hand: it drops the ball."""
+
+    def act(self, obs: object, greedy: bool = True) -> int:
+        return pair_to_action(4, 4)
+
+
+def test_a_skill_that_drops_the_ball_is_replaced_by_its_gait() -> None:
+    options = [hand_coded_option(s) for s in dexgrip.SKILLS]
+    i = dexgrip.SKILLS.index("rotate_x_pos")
+    options[i] = Option("rotate_x_pos", OpenHand(), max_steps=4)
+    # seed 7: starts whose rule policy uses rotate_x_pos
+    chosen, report = qualify_options(OptionSet(options), episodes=2, confirm_episodes=6, seed=7)
+    assert [r.skill for r in report] == ["rotate_x_pos"]
+    (stage,) = report[0].stages  # rejected in the first stage: no confirming trial
+    assert not report[0].kept_learned and "drops per run" in report[0].reason
+    assert stage.learned_drops > 0 and stage.learned_drops <= stage.learned_runs
+    assert chosen[i].source == "hand_coded"
+
+
+def test_rule_policy_is_a_strong_baseline() -> None:
+    import gymnasium as gym
+
+    env = gym.make("dexgrip/Orient-v0", start="mixed")
+    res = evaluate_orient(env, QuadrantRulePolicy(), 6, seed=21)
+    env.close()
+    assert res.success.mean() >= 5 / 6 and res.drops.sum() <= 1
+
+
+def test_exploring_rule_policy_only_picks_options_that_can_start() -> None:
+    mask = [0, 1, 0, 0, 1, 0, 0, 0]
+    always = ExploringRulePolicy(1.0, seed=0)
+    picks = {always.act(12, action_mask=mask) for _ in range(50)}
+    assert picks == {1, 4}
+    never = ExploringRulePolicy(0.0, seed=0)
+    rule = QuadrantRulePolicy()
+    assert all(never.act(s, action_mask=mask) == rule.act(s) for s in range(33))
+
+
+def test_exploring_rule_policy_rejects_a_bad_rate() -> None:
+    with pytest.raises(ValueError, match="explore"):
+        ExploringRulePolicy(1.5, seed=0)
+
+
+class PausingGait:
+    """A 'learned' twist that is the gait with a pause after every move: slower, as safe."""
+
+    def __init__(self, skill: str) -> None:
+        self.gait = HandCodedSkill(skill)
+        self.steps = 0
+
+    def reset(self) -> None:
+        self.gait.reset()
+        self.steps = 0
+
+    def act(self, obs: object, greedy: bool = True) -> int:
+        self.steps += 1
+        return self.gait.act(obs) if self.steps % 2 else pair_to_action(7, 7)
+
+
+def test_a_slower_skill_is_replaced_by_its_gait() -> None:
+    options = [hand_coded_option(s) for s in dexgrip.SKILLS]
+    i = dexgrip.SKILLS.index("rotate_right")
+    options[i] = Option("rotate_right", PausingGait("rotate_right"), quantum=16, max_steps=48)
+    chosen, report = qualify_options(OptionSet(options), episodes=12, confirm_episodes=0, seed=5)
+    ((stage,),) = [r.stages for r in report]
+    assert stage.low_level_difference > 0 and stage.learned_low_level > stage.hand_low_level
+    assert not report[0].kept_learned and "low-level actions" in report[0].reason
+    assert chosen[i].source == "hand_coded"
+
+
+def test_a_learned_option_as_good_as_its_gait_is_kept_after_confirmation() -> None:
+    """A tie is a tie: the gait itself, saved as a learned option, is not worse on anything."""
+    import dataclasses
+
+    options = [hand_coded_option(s) for s in dexgrip.SKILLS]
+    i = dexgrip.SKILLS.index("rotate_right")
+    options[i] = dataclasses.replace(options[i], source="agent")
+    chosen, report = qualify_options(
+        OptionSet(options), episodes=3, confirm_episodes=5, seed=5, min_runs=1
+    )
+    (result,) = report
+    first, confirmed = result.stages
+    assert (first.tasks, confirmed.tasks) == (3, 5)
+    assert confirmed.learned_runs == confirmed.hand_runs > 0  # the same tasks, run alike
+    assert confirmed.learned_drops == confirmed.hand_drops
+    assert confirmed.low_level_difference == 0 and confirmed.p_more_actions == 1.0
+    assert result.kept_learned and "not worse" in result.reason
+    assert chosen[i].source == "agent"
+    # with more runs demanded than it made, the same option is no evidence: the gait stays
+    _, report = qualify_options(OptionSet(options), episodes=3, confirm_episodes=5, seed=5)
+    assert not report[0].kept_learned and "(< 30)" in report[0].reason
+
+
+def test_a_longer_trial_begins_with_the_tasks_of_a_shorter_one() -> None:
+    options = OptionSet.hand_coded()
+    short = trial_in_context(options, 2, seed=3)
+    long = trial_in_context(options, 4, seed=3).head(2)
+    assert short.episodes.rows() == long.episodes.rows()
+    for name in ("runs", "drops", "actions"):
+        assert np.array_equal(getattr(short, name), getattr(long, name))
+    # every low-level action of a task is charged to some option
+    assert np.array_equal(short.actions.sum(axis=1), short.episodes.low_level_actions)
+    assert short.runs[:, dexgrip.SKILLS.index("lift")].min() >= 1
+
+
+def test_rule_policy_over_the_gaits_meets_the_headline_targets() -> None:
+    """The headline's floor on 20 starts: no failure, no drop, medians near the targets (<= 60
+    low-level and <= 12 high-level actions on the 1000 starts of the pipeline's evaluation;
+    these 20 starts give 61.5 and 8 with today's gaits, 200 starts 58 and 7, the first gaits
+    needed 95-101 low-level actions here)."""
+    import gymnasium as gym
+
+    env = gym.make("dexgrip/Orient-v0")
+    res = evaluate_orient(env, QuadrantRulePolicy(), 20, seed=21)
+    env.close()
+    assert res.success.all() and res.drops.sum() == 0
+    assert np.median(res.low_level_actions) <= 65
+    assert np.median(res.high_level_actions) <= 12
+
+
+def test_binomial_tail_and_the_one_sided_tests_match_hand_computed_values() -> None:
+    assert binomial_tail(2, 3, 0.5) == pytest.approx(0.5)  # (3 + 1) / 8
+    assert binomial_tail(1, 2, 0.1) == pytest.approx(0.19)  # 1 - 0.9^2
+    assert binomial_tail(0, 5, 0.3) == 1.0 and binomial_tail(4, 3, 0.5) == 0.0
+    assert p_greater(5, 0) == pytest.approx(1 / 32)
+    assert p_greater(0, 0) == 1.0
+    assert p_more_drops(3, 100, 0, 100) == pytest.approx(1 / 8)
+    # the same rate per run: 2 in 200 against 1 in 100; share 2/3 of 3 drops
+    assert p_more_drops(2, 200, 1, 100) == pytest.approx(20 / 27)
+    assert p_more_drops(0, 50, 0, 80) == 1.0
+
+
+def _trial(drops: list[int], success: list[int], low: list[int], runs: int, k: int) -> Trial:
+    """A hand-made trial: skill ``k`` runs ``runs`` times per task and owns every drop."""
+    n = len(drops)
+    rows = [[1, low[t], drops[t], bool(success[t]), 0.0, 0, None] for t in range(n)]
+    charges = np.zeros((n, len(dexgrip.SKILLS)), dtype=np.int64)
+    per_run = charges.copy()
+    per_run[:, k] = runs
+    owned = charges.copy()
+    owned[:, k] = drops
+    return Trial(OrientEpisodes.from_rows(rows), per_run, owned, charges)
+
+
+def test_compare_charges_drops_per_run_and_pairs_the_tasks() -> None:
+    k = dexgrip.SKILLS.index("rotate_left")
+    base = _trial([0, 1, 0, 0], [1, 1, 1, 0], [60, 70, 80, 90], runs=2, k=k)
+    same = compare(base, base, "rotate_left")
+    assert same.worse_on == [] and same.low_level_difference == 0  # a tie is a tie
+    assert (same.learned_runs, same.learned_drops) == (8, 1)
+    # twice the runs with the same drops: a lower rate per run, not a tie on drops
+    busier = _trial([0, 1, 0, 0], [1, 1, 1, 0], [60, 70, 80, 90], runs=4, k=k)
+    assert compare(busier, base, "rotate_left").worse_on == []
+    assert compare(base, busier, "rotate_left").worse_on == ["drops per run"]
+    slower = _trial([0, 1, 0, 0], [1, 1, 1, 0], [70, 80, 80, 90], runs=2, k=k)
+    assert compare(slower, base, "rotate_left").worse_on == ["low-level actions"]
+    fails = _trial([0, 1, 0, 0], [1, 0, 1, 0], [60, 70, 80, 90], runs=2, k=k)
+    cmp = compare(fails, base, "rotate_left")
+    assert cmp.worse_on == ["success"] and cmp.p_less_success == pytest.approx(0.5)
+    # paired: the same median, but slower on three of four tasks
+    shifted = _trial([0, 1, 0, 0], [1, 1, 1, 0], [61, 71, 80, 91], runs=2, k=k)
+    cmp = compare(shifted, base, "rotate_left")
+    assert cmp.low_level_difference == 1 and cmp.p_more_actions == pytest.approx(1 / 8)
+    with pytest.raises(ValueError, match="not paired"):
+        compare(base.head(2), base, "rotate_left")
