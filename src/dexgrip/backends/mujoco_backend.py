@@ -304,7 +304,7 @@ class MujocoBackend(Backend):
                 sample.accel.copy(),
                 sample.time,
             )
-        quat /= np.linalg.norm(quat)
+        quat /= math.sqrt(float(quat @ quat))
         return GripperState(
             actor_positions=positions,
             actor_targets=self._targets.copy(),

@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import asdict, dataclass, fields, replace
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -73,7 +74,7 @@ class SensorProfile:
         if self.imu_latency > 0 and self.imu_rate == 0:
             raise ValueError("SensorProfile.imu_latency needs imu_rate > 0 (samples to delay)")
 
-    @property
+    @cached_property
     def ideal(self) -> bool:
         """True when every reading is the simulator's truth."""
         return all(getattr(self, f.name) == 0 for f in fields(self))

@@ -454,4 +454,4 @@ def _scene_of(backend: Backend, scene: str | None) -> str:
 
 
 def _finite(quat: np.ndarray) -> bool:
-    return bool(np.isfinite(quat).all())
+    return math.isfinite(float(quat @ quat))  # NaN and inf propagate; a quaternion is <= 1
