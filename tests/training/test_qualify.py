@@ -89,12 +89,12 @@ def test_a_slower_skill_is_replaced_by_its_gait() -> None:
     chosen, report = qualify_options(OptionSet(options), episodes=12, confirm_episodes=0, seed=5)
     ((stage,),) = [r.stages for r in report]
     assert stage.low_level_difference > 0 and stage.learned_low_level > stage.hand_low_level
-    assert not report[0].kept_learned and "low-level actions" in report[0].reason
+    assert stage.better_on == [] and not report[0].kept_learned
     assert chosen[i].source == "hand_coded"
 
 
-def test_a_learned_option_as_good_as_its_gait_is_kept_after_confirmation() -> None:
-    """A tie is a tie: the gait itself, saved as a learned option, is not worse on anything."""
+def test_a_learned_option_that_ties_its_gait_everywhere_keeps_the_gait() -> None:
+    """The gait itself, saved as a learned option: worse on nothing, better on nothing."""
     import dataclasses
 
     options = [hand_coded_option(s) for s in dexgrip.SKILLS]
@@ -104,16 +104,46 @@ def test_a_learned_option_as_good_as_its_gait_is_kept_after_confirmation() -> No
         OptionSet(options), episodes=3, confirm_episodes=5, seed=5, min_runs=1
     )
     (result,) = report
-    first, confirmed = result.stages
+    first, confirmed = result.stages  # not worse in the first stage: judged again
     assert (first.tasks, confirmed.tasks) == (3, 5)
     assert confirmed.learned_runs == confirmed.hand_runs > 0  # the same tasks, run alike
     assert confirmed.learned_drops == confirmed.hand_drops
     assert confirmed.low_level_difference == 0 and confirmed.p_more_actions == 1.0
-    assert result.kept_learned and "not worse" in result.reason
-    assert chosen[i].source == "agent"
-    # with more runs demanded than it made, the same option is no evidence: the gait stays
+    assert confirmed.worse_on == [] and confirmed.better_on == []
+    assert not result.kept_learned and "better on no measure" in result.reason
+    assert chosen[i].source == "hand_coded"
+    # too few runs are no evidence either way
     _, report = qualify_options(OptionSet(options), episodes=3, confirm_episodes=5, seed=5)
     assert not report[0].kept_learned and "(< 30)" in report[0].reason
+
+
+def test_an_option_better_on_one_measure_and_worse_on_none_is_kept(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The decision flow on made-up trials: faster in every task and as safe -> kept, and it
+    becomes the base of the next skill's trial."""
+    import dataclasses
+
+    import dexgrip.training.qualify as qualify
+
+    k = dexgrip.SKILLS.index("rotate_left")
+    calls: list[tuple[int, bool]] = []
+
+    def fake_trial(options: OptionSet, episodes: int, **kwargs: object) -> Trial:
+        learned = options[k].source == "agent"
+        calls.append((episodes, learned))
+        low = [60 - 5 * learned] * episodes
+        return _trial([0] * episodes, [1] * episodes, low, runs=1, k=k)
+
+    monkeypatch.setattr(qualify, "trial_in_context", fake_trial)
+    options = [hand_coded_option(s) for s in dexgrip.SKILLS]
+    options[k] = dataclasses.replace(options[k], source="agent")
+    chosen, report = qualify_options(OptionSet(options), episodes=6, confirm_episodes=40)
+    (result,) = report
+    assert result.kept_learned and result.reason.startswith("better on low-level actions")
+    assert [s.tasks for s in result.stages] == [6, 40]
+    assert calls == [(6, False), (6, True), (40, False), (40, True)]
+    assert chosen[k].source == "agent"
 
 
 def test_a_longer_trial_begins_with_the_tasks_of_a_shorter_one() -> None:
@@ -169,22 +199,29 @@ def _trial(drops: list[int], success: list[int], low: list[int], runs: int, k: i
 
 def test_compare_charges_drops_per_run_and_pairs_the_tasks() -> None:
     k = dexgrip.SKILLS.index("rotate_left")
-    base = _trial([0, 1, 0, 0], [1, 1, 1, 0], [60, 70, 80, 90], runs=2, k=k)
+    low = [60, 70, 80, 90, 65, 75]
+    base = _trial([0, 1, 0, 0, 0, 0], [1, 1, 1, 0, 1, 1], low, runs=2, k=k)
     same = compare(base, base, "rotate_left")
-    assert same.worse_on == [] and same.low_level_difference == 0  # a tie is a tie
-    assert (same.learned_runs, same.learned_drops) == (8, 1)
-    # twice the runs with the same drops: a lower rate per run, not a tie on drops
-    busier = _trial([0, 1, 0, 0], [1, 1, 1, 0], [60, 70, 80, 90], runs=4, k=k)
+    assert same.worse_on == [] and same.better_on == [] and same.low_level_difference == 0
+    assert (same.learned_runs, same.learned_drops) == (12, 1)
+    # twice the runs with the same drop: a lower rate per run (not significantly: not better)
+    busier = _trial([0, 1, 0, 0, 0, 0], [1, 1, 1, 0, 1, 1], low, runs=4, k=k)
     assert compare(busier, base, "rotate_left").worse_on == []
     assert compare(base, busier, "rotate_left").worse_on == ["drops per run"]
-    slower = _trial([0, 1, 0, 0], [1, 1, 1, 0], [70, 80, 80, 90], runs=2, k=k)
-    assert compare(slower, base, "rotate_left").worse_on == ["low-level actions"]
-    fails = _trial([0, 1, 0, 0], [1, 0, 1, 0], [60, 70, 80, 90], runs=2, k=k)
-    cmp = compare(fails, base, "rotate_left")
-    assert cmp.worse_on == ["success"] and cmp.p_less_success == pytest.approx(0.5)
-    # paired: the same median, but slower on three of four tasks
-    shifted = _trial([0, 1, 0, 0], [1, 1, 1, 0], [61, 71, 80, 91], runs=2, k=k)
-    cmp = compare(shifted, base, "rotate_left")
-    assert cmp.low_level_difference == 1 and cmp.p_more_actions == pytest.approx(1 / 8)
+    # one slower task is noise; slower in all six is not (sign test p = 1/64)
+    one = _trial([0, 1, 0, 0, 0, 0], [1, 1, 1, 0, 1, 1], [70, *low[1:]], runs=2, k=k)
+    assert compare(one, base, "rotate_left").worse_on == []
+    slower = _trial([0, 1, 0, 0, 0, 0], [1, 1, 1, 0, 1, 1], [x + 5 for x in low], runs=2, k=k)
+    cmp = compare(slower, base, "rotate_left")
+    assert cmp.worse_on == ["low-level actions"] and cmp.p_more_actions == pytest.approx(1 / 64)
+    assert cmp.low_level_difference == 5
+    cmp = compare(base, slower, "rotate_left")  # the other way round: faster everywhere
+    assert cmp.better_on == ["low-level actions"] and cmp.worse_on == []
+    # one task lost is noise (McNemar p = 0.5); five lost of five is not
+    fails = _trial([0, 1, 0, 0, 0, 0], [1, 0, 1, 0, 1, 1], low, runs=2, k=k)
+    assert compare(fails, base, "rotate_left").p_less_success == pytest.approx(0.5)
+    assert compare(fails, base, "rotate_left").worse_on == []
+    none = _trial([0, 1, 0, 0, 0, 0], [0, 0, 0, 0, 0, 0], low, runs=2, k=k)
+    assert compare(none, base, "rotate_left").worse_on == ["success"]
     with pytest.raises(ValueError, match="not paired"):
         compare(base.head(2), base, "rotate_left")

@@ -10,18 +10,21 @@ reaches, so a skill must survive the sequences the rule never makes).
 
 **Judged fairly** (:func:`compare`): the learned option and its gait are compared on the same
 starts (trial ``k`` of both begins from the same orientation), and every drop and low-level
-action is charged to the option that was running (:class:`OptionLedger`). A learned option is
-kept when it is not worse on any measure: drops per run of the option, tasks solved (paired),
-and the median of the paired differences in low-level actions per task; a tie is a tie, not a
-loss. An option that ran fewer than ``min_runs`` times (:data:`MIN_RUNS`) in its last trial
-gave no evidence: its gait stays.
+action is charged to the option that was running (:class:`OptionLedger`). Three measures:
+drops per run of the option, tasks solved (paired: McNemar's exact test) and low-level
+actions per task (paired: the sign test). The learned option is *worse* on drops when it
+dropped the ball more often per run than its gait at all, and on the other two when the
+one-sided test says so at level :data:`ALPHA`; *better* on any of the three when its test
+says so at that level (:func:`p_more_drops`, :func:`p_greater`). It is kept when it is worse
+on none and better on at least one: a tie on one measure is no loss, but an option that is
+better on nothing gains nothing over the gait. An option that ran fewer than ``min_runs``
+times (:data:`MIN_RUNS`) in its last trial gave no evidence: its gait stays.
 
 **In two stages**: first on ``episodes`` starts; an option that is worse there keeps its gait
-at once, one that is not is confirmed on ``confirm_episodes`` starts (the first ``episodes``
-of them are the same tasks) and kept only if it is still not worse. Because each trial holds
-the options accepted before it, interactions between learned skills are tried too. The
-report gives every count and, for the reader, one-sided p-values of the three "worse" tests
-(:func:`p_more_drops`, :func:`p_greater`).
+at once, one that is not is judged again on ``confirm_episodes`` starts (the first
+``episodes`` of them are the same tasks), where the decision is made. Because each trial
+holds the options accepted before it, interactions between learned skills are tried too. The
+report gives every count and p-value.
 """
 
 from __future__ import annotations
@@ -39,6 +42,7 @@ from dexgrip.hierarchy.rule import ExploringRulePolicy
 from dexgrip.training.hierarchical import OrientEpisodes, evaluate_orient
 
 __all__ = [
+    "ALPHA",
     "MIN_RUNS",
     "Comparison",
     "OptionLedger",
@@ -54,6 +58,8 @@ __all__ = [
 
 #: Fewest runs of a learned option in its confirming trial that count as evidence.
 MIN_RUNS = 30
+#: One-sided level of the paired tests of success and low-level actions.
+ALPHA = 0.05
 
 
 # --- statistics ---------------------------------------------------------------------------
@@ -69,7 +75,8 @@ def binomial_tail(k: int, n: int, p: float) -> float:
 def p_more_drops(drops: int, runs: int, base_drops: int, base_runs: int) -> float:
     """One-sided exact p-value that an option drops the ball more often per run than the
     base: given all ``drops + base_drops`` drops, the option's share under equal rates is
-    ``Binomial(total, runs / (runs + base_runs))``."""
+    ``Binomial(total, runs / (runs + base_runs))``. The base's side of the same test (fewer
+    drops) is ``p_more_drops(base_drops, base_runs, drops, runs)``."""
     total = drops + base_drops
     if total == 0 or runs + base_runs == 0:
         return 1.0
@@ -176,8 +183,8 @@ class Comparison:
 
     Runs and drops are the option's own; success and low-level actions are per task.
     ``low_level_difference``: median over tasks of (learned - gait) low-level actions.
-    ``p_*``: one-sided p-values that the learned option is worse (drops per run, more
-    low-level actions in the paired tasks, fewer tasks solved).
+    ``p_*``: one-sided p-values, each of its own direction (drops per run, low-level actions
+    in the paired tasks, tasks solved).
     """
 
     skill: str
@@ -192,8 +199,11 @@ class Comparison:
     hand_low_level: float
     low_level_difference: float
     p_more_drops: float
+    p_fewer_drops: float
     p_more_actions: float
+    p_fewer_actions: float
     p_less_success: float
+    p_more_success: float
 
     @property
     def learned_drop_rate(self) -> float:
@@ -205,15 +215,26 @@ class Comparison:
 
     @property
     def worse_on(self) -> list[str]:
-        """The measures on which the learned option is worse (empty: not worse on any)."""
+        """The measures on which the learned option is worse: any higher rate of drops per run,
+        or fewer tasks solved or more low-level actions at one-sided level :data:`ALPHA`."""
         worse = []
         if self.learned_drops and self.learned_drop_rate > self.hand_drop_rate:
             worse.append("drops per run")
-        if self.learned_success < self.hand_success:
+        if self.p_less_success < ALPHA:
             worse.append("success")
-        if self.low_level_difference > 0:
+        if self.p_more_actions < ALPHA:
             worse.append("low-level actions")
         return worse
+
+    @property
+    def better_on(self) -> list[str]:
+        """The measures on which the learned option is better at one-sided level ALPHA."""
+        tests = (
+            ("drops per run", self.p_fewer_drops),
+            ("success", self.p_more_success),
+            ("low-level actions", self.p_fewer_actions),
+        )
+        return [name for name, p in tests if p < ALPHA]
 
 
 def compare(learned: Trial, hand: Trial, skill: str) -> Comparison:
@@ -224,6 +245,8 @@ def compare(learned: Trial, hand: Trial, skill: str) -> Comparison:
     k = SKILLS.index(skill)
     lo, ho = learned.episodes, hand.episodes
     diff = lo.low_level_actions - ho.low_level_actions
+    slower, faster = int((diff > 0).sum()), int((diff < 0).sum())
+    lost, won = int((ho.success & ~lo.success).sum()), int((lo.success & ~ho.success).sum())
     runs, drops = int(learned.runs[:, k].sum()), int(learned.drops[:, k].sum())
     base_runs, base_drops = int(hand.runs[:, k].sum()), int(hand.drops[:, k].sum())
     return Comparison(
@@ -239,10 +262,11 @@ def compare(learned: Trial, hand: Trial, skill: str) -> Comparison:
         hand_low_level=float(np.median(ho.low_level_actions)),
         low_level_difference=float(np.median(diff)),
         p_more_drops=p_more_drops(drops, runs, base_drops, base_runs),
-        p_more_actions=p_greater(int((diff > 0).sum()), int((diff < 0).sum())),
-        p_less_success=p_greater(
-            int((ho.success & ~lo.success).sum()), int((lo.success & ~ho.success).sum())
-        ),
+        p_fewer_drops=p_more_drops(base_drops, base_runs, drops, runs),
+        p_more_actions=p_greater(slower, faster),
+        p_fewer_actions=p_greater(faster, slower),
+        p_less_success=p_greater(lost, won),
+        p_more_success=p_greater(won, lost),
     )
 
 
@@ -265,7 +289,9 @@ def _verdict(cmp: Comparison, final: bool, min_runs: int) -> tuple[bool, str]:
         return True, ""
     if cmp.learned_runs < min_runs:
         return False, f"ran {cmp.learned_runs} times in {cmp.tasks} tasks (< {min_runs})"
-    return True, f"not worse on any measure in {cmp.tasks} tasks"
+    if not cmp.better_on:
+        return False, f"not worse, but better on no measure in {cmp.tasks} tasks"
+    return True, f"better on {', '.join(cmp.better_on)}, worse on none in {cmp.tasks} tasks"
 
 
 def qualify_options(
@@ -279,8 +305,9 @@ def qualify_options(
     env_kwargs: dict[str, Any] | None = None,
     hand_overrides: dict[str, Any] | None = None,
 ) -> tuple[OptionSet, list[Qualification]]:
-    """Per skill, the learned option or its gait: the learned one where it is not worse in
-    the task (module docstring). ``confirm_episodes`` <= ``episodes`` judges in one stage.
+    """Per skill, the learned option or its gait: the learned one where it is worse on no
+    measure and better on one in the task (module docstring). ``confirm_episodes`` <=
+    ``episodes`` judges in one stage.
 
     The learned policies' tie-break generators are reseeded for each trial (they only break
     ties between equal Q values); callers that need them afterwards should save them first.
