@@ -1,49 +1,66 @@
 """Fig. 5 of the paper: tabular TD agents with different parameters on the z-rotation skill.
 
-``python -m dexgrip.experiments.fig5 OUT_DIR [--episodes 400] [--seed 0] [--quick]``
+``python -m dexgrip.experiments.fig5 OUT_DIR [--episodes 400] [--seeds 0-4] [--quick]``
+(or ``dexgrip reproduce fig5``).
 
-Each curve is one run (as in the paper: "single execution of different discrete learning
-agents with different learning parameters") of ``rotate_right`` with the paper's reward (1)
-from the ``grasp`` start, no shaping, no hand-coded initial policy. The metric is reward per
-step = return / length, averaged over blocks of 25 episodes
-(:func:`dexgrip.training.reward_per_step_blocks`). Writes ``fig5.csv`` (long format, one row
-per agent and block) and ``fig5.png``.
+Every agent learns ``rotate_right`` with the paper's reward (1) from the ``grasp`` start (no
+shaping, the measured 5^12 levels as state, constant alpha and epsilon) once per seed and per
+variant (:mod:`dexgrip.experiments.seeded`):
+
+- ``scratch``: an empty table (the paper's setting);
+- ``warm``: the table first seeded from :data:`DEMO_EPISODES` rollouts of the hand-coded gait
+  (:func:`dexgrip.training.skills.seed_from_demonstrations`, the skill trainer's demonstration
+  seeding); these rollouts come before the budget and are not on the curve.
+
+A seed fixes the agent's and the env's random streams; both variants of a seed see the same
+start stream. The metric is reward per step = return / length, averaged over blocks of 25
+episodes. Writes ``fig5.csv`` (every seed's curve, one row per agent, variant, seed and
+block), ``fig5.png`` (mean and 95% band per agent, one panel per variant) and ``fig5.md``
+(the summary table of :func:`dexgrip.experiments.band_report.summary_table`).
 """
 
 from __future__ import annotations
 
 import argparse
-import csv
-import io
-import multiprocessing
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
+from dexgrip.agents import AGENTS, TabularAgent
+from dexgrip.experiments.band_report import write_report
+from dexgrip.experiments.seeded import (
+    CURVE_COLUMNS,
+    VARIANTS,
+    curve_rows,
+    parse_seeds,
+    parse_variants,
+    run_jobs,
+    write_curves,
+)
+from dexgrip.training.loop import train
+from dexgrip.training.skills import make_skill_env, seed_from_demonstrations
 
-from dexgrip._atomic import atomic_write_bytes, atomic_write_csv
-from dexgrip.training.loop import reward_per_step_blocks, train
-from dexgrip.training.skills import SkillTrainingConfig, make_agent, make_skill_env
-
-__all__ = ["CSV_COLUMNS", "FIG5_AGENTS", "QUICK_AGENTS", "Fig5Agent", "plot_fig5", "run_fig5"]
+__all__ = [
+    "CSV_COLUMNS",
+    "DEFAULT_EPISODES",
+    "DEMO_EPISODES",
+    "FIG5_AGENTS",
+    "QUICK_AGENTS",
+    "Fig5Agent",
+    "run_fig5",
+]
 
 SKILL = "rotate_right"
-CSV_COLUMNS = (
-    "label",
-    "algorithm",
-    "alpha",
-    "gamma",
-    "epsilon",
-    "lam",
-    "block",
-    "episode",
-    "reward_per_step",
-    "wall_seconds",
-)
+#: Online episodes per agent, seed and variant at the default budget.
+DEFAULT_EPISODES = 500
+#: Hand-coded rollouts that seed a warm-started table (the grasp start varies little).
+DEMO_EPISODES = 20
+#: Offset of the demonstrations' seed from the run's (as in the skill trainer).
+DEMO_SEED_OFFSET = 7919
+CSV_COLUMNS = ("label", "algorithm", "alpha", "gamma", "epsilon", "lam", *CURVE_COLUMNS)
 
 
 @dataclass(frozen=True)
@@ -60,6 +77,17 @@ class Fig5Agent:
     def label(self) -> str:
         lam = f", lam={self.lam:g}" if self.algorithm.endswith("Lambda") else ""
         return f"{self.algorithm} (alpha={self.alpha:g}, eps={self.epsilon:g}{lam})"
+
+    def columns(self) -> dict[str, Any]:
+        """The agent's CSV columns."""
+        return {
+            "label": self.label,
+            "algorithm": self.algorithm,
+            "alpha": self.alpha,
+            "gamma": self.gamma,
+            "epsilon": self.epsilon,
+            "lam": self.lam,
+        }
 
 
 FIG5_AGENTS: tuple[Fig5Agent, ...] = (
@@ -78,24 +106,31 @@ QUICK_AGENTS: tuple[Fig5Agent, ...] = (
 )
 
 
-def _run_one(agent_spec: Fig5Agent, episodes: int, seed: int, max_steps: int) -> dict[str, Any]:
-    cfg = SkillTrainingConfig(
-        algorithm=agent_spec.algorithm,
-        alpha=agent_spec.alpha,
-        gamma=agent_spec.gamma,
-        epsilon=agent_spec.epsilon,
-        lam=agent_spec.lam,
-        trace="replacing",
-        episodes=episodes,
-        max_steps=max_steps,
-        chain_prob=0.0,
-        drop_penalty=0.0,
-        seed=seed,
-    )
+def make_tabular(env: Any, spec: Fig5Agent, seed: int) -> TabularAgent:
+    """A fresh tabular agent of ``spec`` for ``env``'s spaces (replacing traces, q_init 0)."""
+    kw: dict[str, Any] = {"alpha": spec.alpha, "gamma": spec.gamma, "epsilon": spec.epsilon}
+    if spec.algorithm.endswith("Lambda"):
+        kw.update(lam=spec.lam, trace="replacing")
+    agent = AGENTS[spec.algorithm](env.observation_space, env.action_space, seed=seed, **kw)
+    assert isinstance(agent, TabularAgent)
+    return agent
+
+
+def run_tabular(
+    spec: Fig5Agent,
+    variant: str,
+    seed: int,
+    episodes: int,
+    max_steps: int,
+    demo_episodes: int = DEMO_EPISODES,
+) -> dict[str, Any]:
+    """One job: train ``spec`` for ``episodes`` episodes; per-episode returns, lengths, wall s."""
     env = make_skill_env(SKILL, max_steps=max_steps)
-    agent = make_agent(env, cfg)
+    agent = make_tabular(env, spec, seed)
     t0 = time.perf_counter()
     try:
+        if variant == "warm":
+            seed_from_demonstrations(agent, env, SKILL, demo_episodes, seed=seed + DEMO_SEED_OFFSET)
         res = train(env, agent, episodes, seed=seed)
     finally:
         env.close()
@@ -106,128 +141,96 @@ def _run_one(agent_spec: Fig5Agent, episodes: int, seed: int, max_steps: int) ->
     }
 
 
+def check_budget(episodes: int, block: int, seeds: Sequence[int], variants: Sequence[str]) -> None:
+    """Reject budgets no figure can be made from (one-line ``ValueError``)."""
+    if episodes < 1:
+        raise ValueError(f"episodes must be >= 1, got {episodes}")
+    if block > episodes:
+        raise ValueError(f"block={block} is longer than episodes={episodes}")
+    if not seeds:
+        raise ValueError("give at least one seed, e.g. --seeds 0-4")
+    bad = [v for v in variants if v not in VARIANTS]
+    if bad or not variants:
+        raise ValueError(f"variants must be some of {VARIANTS}, got {tuple(variants)}")
+
+
 def run_fig5(
     out_dir: str | os.PathLike[str],
     *,
-    episodes: int,
-    seed: int,
+    episodes: int = DEFAULT_EPISODES,
+    seeds: Sequence[int] = (0, 1, 2, 3, 4),
+    variants: Sequence[str] = VARIANTS,
     quick: bool = False,
     agents: tuple[Fig5Agent, ...] | None = None,
     block: int = 25,
     max_steps: int = 50,
+    demo_episodes: int = DEMO_EPISODES,
     workers: int = 2,
+    progress: bool = False,
 ) -> dict[str, Path]:
-    """Train every agent of Fig. 5 on ``rotate_right`` and write ``fig5.csv`` and ``fig5.png``.
+    """Train every agent of Fig. 5 per seed and variant; write ``fig5.csv``, ``.png``, ``.md``.
 
-    ``quick`` uses :data:`QUICK_AGENTS`, 10-action episodes and blocks of
-    ``min(block, episodes)`` (for tests). All agents share ``seed`` (same start stream).
-    Returns ``{"csv": path, "png": path}``.
+    ``quick`` (for tests and a first look): :data:`QUICK_AGENTS`, the first two seeds,
+    10-action episodes, 3 demonstrations and blocks of ``min(block, episodes)``.
+    Returns ``{"csv": path, "png": path, "md": path}``.
     """
-    if episodes < 1:
-        raise ValueError(f"episodes must be >= 1, got {episodes}")
     specs = agents if agents is not None else (QUICK_AGENTS if quick else FIG5_AGENTS)
     if quick:
-        max_steps = min(max_steps, 10)
-        block = min(block, episodes)
-    if block > episodes:
-        raise ValueError(f"block={block} is longer than episodes={episodes}")
+        seeds, max_steps = tuple(seeds)[:2], min(max_steps, 10)
+        block, demo_episodes = min(block, max(episodes, 1)), min(demo_episodes, 3)
+    check_budget(episodes, block, seeds, variants)
+    jobs = [
+        (spec, variant, int(seed), episodes, max_steps, demo_episodes)
+        for variant in variants
+        for spec in specs
+        for seed in seeds
+    ]
+    results = run_jobs(
+        run_tabular, jobs, workers=workers, label="fig5", progress=progress, cost=_cost
+    )
+    rows = []
+    for (spec, variant, seed, *_), res in zip(jobs, results, strict=True):
+        rows += curve_rows(spec.columns(), variant, seed, res, block)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    if workers > 1 and len(specs) > 1:
-        ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=min(workers, len(specs)), mp_context=ctx) as pool:
-            futures = [pool.submit(_run_one, s, episodes, seed, max_steps) for s in specs]
-            results = [f.result() for f in futures]
-    else:
-        results = [_run_one(s, episodes, seed, max_steps) for s in specs]
-    rows: list[dict[str, Any]] = []
-    for spec, res in zip(specs, results, strict=True):
-        curve = reward_per_step_blocks(res["returns"], res["lengths"], block)
-        for k, value in enumerate(curve):
-            rows.append(
-                {
-                    "label": spec.label,
-                    "algorithm": spec.algorithm,
-                    "alpha": spec.alpha,
-                    "gamma": spec.gamma,
-                    "epsilon": spec.epsilon,
-                    "lam": spec.lam,
-                    "block": k,
-                    "episode": (k + 1) * block,
-                    "reward_per_step": float(value),
-                    "wall_seconds": res["wall_seconds"],
-                }
-            )
-    csv_path = atomic_write_csv(
-        out / "fig5.csv", CSV_COLUMNS, ([row[c] for c in CSV_COLUMNS] for row in rows)
-    )
-    png_path = plot_fig5(csv_path, out / "fig5.png", block=block)
-    return {"csv": csv_path, "png": png_path}
+    csv_path = write_curves(out / "fig5.csv", CSV_COLUMNS, rows)
+    return write_report(csv_path, out, "fig5", FIG5_TITLE)
 
 
-def plot_fig5(
-    csv_path: str | os.PathLike[str], png_path: str | os.PathLike[str], *, block: int = 25
-) -> Path:
-    """Plot reward per step against episodes, one line per agent (matplotlib, Agg backend)."""
-    title = "Fig. 5: learning rotate_right (z axis), tabular agents, 5^12 x 49"
-    return plot_reward_per_step(csv_path, png_path, title=title, block=block)
+def _cost(job: tuple[Any, ...]) -> float:
+    """Relative run time of a job: warm-started agents keep the ball longer."""
+    return 2.0 if job[1] == "warm" else 1.0
 
 
-def plot_reward_per_step(
-    csv_path: str | os.PathLike[str],
-    png_path: str | os.PathLike[str],
-    *,
-    title: str,
-    block: int = 25,
-) -> Path:
-    """Reward per step against episodes from a Fig. 5/6 CSV (``label``, ``algorithm``,
-    ``episode``, ``reward_per_step``), one line per label; a ``Random`` baseline is dotted.
-    Written atomically (temp file + rename)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    curves: dict[str, tuple[list[int], list[float], str]] = {}
-    with open(csv_path, newline="") as fh:
-        for row in csv.DictReader(fh):
-            xs, ys, _ = curves.setdefault(row["label"], ([], [], row.get("algorithm", "")))
-            xs.append(int(row["episode"]))
-            ys.append(float(row["reward_per_step"]))
-    fig, ax = plt.subplots(figsize=(9.5, 4.2), dpi=120)
-    for label, (xs, ys, algorithm) in curves.items():
-        style = {"linestyle": ":", "color": "0.5"} if algorithm == "Random" else {}
-        ax.plot(np.asarray(xs), np.asarray(ys), marker=".", linewidth=1.2, label=label, **style)
-    ax.set_xlabel("episode")
-    ax.set_ylabel(f"reward per step (mean of {block} episodes)")
-    ax.set_title(title)
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png")
-    plt.close(fig)
-    return atomic_write_bytes(png_path, buf.getvalue())
+FIG5_TITLE = "Fig. 5: learning rotate_right (z axis), tabular agents, 5^12 x 49"
 
 
 def main(argv: list[str] | None = None) -> None:
+    """Command line (see the module docstring)."""
     parser = argparse.ArgumentParser(description="Reproduce Fig. 5 (tabular agents, z rotation)")
-    parser.add_argument("out_dir", help="folder for fig5.csv and fig5.png")
-    parser.add_argument("--episodes", type=int, default=400, help="episodes per agent")
-    parser.add_argument("--seed", type=int, default=0, help="seed of agents and env")
+    parser.add_argument("out_dir", help="folder for fig5.csv, fig5.png and fig5.md")
+    parser.add_argument("--episodes", type=int, default=DEFAULT_EPISODES, help="per run")
+    parser.add_argument("--seeds", default="0-4", help="e.g. 0-4 or 0,1,2")
+    parser.add_argument("--variant", default="both", help="scratch, warm or both")
     parser.add_argument("--max-steps", type=int, default=50, help="actions per episode")
     parser.add_argument("--workers", type=int, default=2, help="parallel processes")
     parser.add_argument("--quick", action="store_true", help="two agents, short episodes")
     args = parser.parse_args(argv)
+    try:
+        seeds, variants = parse_seeds(args.seeds), parse_variants(args.variant)
+    except ValueError as exc:
+        parser.error(str(exc))
     paths = run_fig5(
         args.out_dir,
         episodes=args.episodes,
-        seed=args.seed,
+        seeds=seeds,
+        variants=variants,
         quick=args.quick,
         max_steps=args.max_steps,
         workers=args.workers,
+        progress=True,
     )
-    print(f"wrote {paths['csv']} and {paths['png']}")
+    print(f"wrote {paths['csv']}, {paths['png']} and {paths['md']}")
 
 
 if __name__ == "__main__":

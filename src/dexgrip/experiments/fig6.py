@@ -1,12 +1,15 @@
 """Fig. 6 of the paper: continuous-state agents against the tabular agent on the z-rotation skill.
 
-``python -m dexgrip.experiments.fig6 OUT_DIR [--episodes 200] [--seed 0] [--quick]``
+``python -m dexgrip.experiments.fig6 OUT_DIR [--episodes 400] [--seeds 0-4] [--quick]``
+(or ``dexgrip reproduce fig6``).
 
-As Fig. 5 (:mod:`dexgrip.experiments.fig5`): one run per agent of ``rotate_right`` with the
-paper's reward (1) from the ``grasp`` start, no shaping, no hand-coded initial policy, reward per
-step averaged over blocks of 25 episodes. The continuous agents see the 12 measured actor
-positions scaled to [-1, 1] (``obs_mode="continuous"``); the feature bounds are that Box
-(random episodes reach both ends of every actor's range). Curves:
+As Fig. 5 (:mod:`dexgrip.experiments.fig5`): every agent learns ``rotate_right`` with the
+paper's reward (1) from the ``grasp`` start, no shaping, once per seed and per variant
+(``scratch``; ``warm``: seeded from :data:`~dexgrip.experiments.fig5.DEMO_EPISODES` rollouts
+of the hand-coded gait first, :mod:`dexgrip.experiments.warm_start`), reward per step averaged
+over blocks of 25 episodes. The continuous agents see the 12 measured actor positions scaled
+to [-1, 1] (``obs_mode="continuous"``); the feature bounds are that Box (random episodes reach
+both ends of every actor's range). Curves:
 
 - the tabular baseline of Fig. 5 (discrete observations, 5^12 x 49 table);
 - true online SARSA(lambda) with hashed tile coding, the paper's 16 tilings x 8 partitions over
@@ -14,36 +17,66 @@ positions scaled to [-1, 1] (``obs_mode="continuous"``); the feature bounds are 
 - true online SARSA(lambda) with Gaussian RBFs, 4 centres per dimension (4^12, only the 16
   nearest evaluated, normalised);
 - LSPI on the paper's tiles, epsilon-greedy samples, refit every 25 episodes;
-- a uniformly random policy (reference).
+- a uniformly random policy (reference; the same in both variants).
 
-Writes ``fig6.csv`` (long format, one row per agent and block; the columns of ``fig5.csv`` plus
-``features`` and ``steps_per_episode``, the mean episode length of the block) and ``fig6.png``.
+Writes ``fig6.csv`` (every seed's curve: the columns of ``fig5.csv`` plus ``features``),
+``fig6.png`` (mean and 95% band per agent, one panel per variant) and ``fig6.md`` (the
+summary table).
 """
 
 from __future__ import annotations
 
 import argparse
-import multiprocessing
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from dexgrip._atomic import atomic_write_csv
 from dexgrip.agents.features import RBFFeatures, SparseFeatures, TileCoder
 from dexgrip.agents.linear import LinearSarsaLambda
 from dexgrip.agents.lspi import LSPI
-from dexgrip.experiments.fig5 import SKILL, Fig5Agent, plot_reward_per_step
-from dexgrip.experiments.fig5 import _run_one as _run_tabular
-from dexgrip.training.loop import evaluate, reward_per_step_blocks, train
+from dexgrip.experiments.band_report import write_report
+from dexgrip.experiments.fig5 import (
+    DEMO_EPISODES,
+    DEMO_SEED_OFFSET,
+    SKILL,
+    Fig5Agent,
+    check_budget,
+    run_tabular,
+)
+from dexgrip.experiments.seeded import (
+    CURVE_COLUMNS,
+    VARIANTS,
+    curve_rows,
+    parse_seeds,
+    parse_variants,
+    run_jobs,
+    write_curves,
+)
+from dexgrip.experiments.warm_start import (
+    concatenate,
+    gait_rollouts,
+    seed_linear_from_demonstrations,
+)
+from dexgrip.training.loop import evaluate, train
 from dexgrip.training.skills import RandomPolicy, make_skill_env
 
-__all__ = ["CSV_COLUMNS", "FIG6_AGENTS", "QUICK_AGENTS", "Fig6Agent", "plot_fig6", "run_fig6"]
+__all__ = [
+    "CSV_COLUMNS",
+    "DEFAULT_EPISODES",
+    "FIG6_AGENTS",
+    "QUICK_AGENTS",
+    "Fig6Agent",
+    "make_features",
+    "run_fig6",
+]
 
+#: Online episodes per agent, seed and variant at the default budget.
+DEFAULT_EPISODES = 400
 CSV_COLUMNS = (
     "label",
     "algorithm",
@@ -52,11 +85,7 @@ CSV_COLUMNS = (
     "gamma",
     "epsilon",
     "lam",
-    "block",
-    "episode",
-    "reward_per_step",
-    "steps_per_episode",
-    "wall_seconds",
+    *CURVE_COLUMNS,
 )
 FEATURES = ("table", "tiles_all", "tiles_fingers", "rbf", "none")
 _FEATURE_NAMES = {
@@ -100,6 +129,18 @@ class Fig6Agent:
             return f"LSPI ({feats}, eps={self.epsilon:g}, refit/{self.refit_every} ep)"
         return f"{self.algorithm} ({feats}, alpha={self.alpha:g}, lam={self.lam:g})"
 
+    def columns(self) -> dict[str, Any]:
+        """The agent's CSV columns."""
+        return {
+            "label": self.label,
+            "algorithm": self.algorithm,
+            "features": self.features,
+            "alpha": self.alpha,
+            "gamma": self.gamma,
+            "epsilon": self.epsilon,
+            "lam": self.lam,
+        }
+
 
 FIG6_AGENTS: tuple[Fig6Agent, ...] = (
     Fig6Agent("SarsaLambda", "table", alpha=0.1),
@@ -123,34 +164,53 @@ def make_features(kind: str, low: np.ndarray, high: np.ndarray) -> SparseFeature
     raise ValueError(f"no feature map for {kind!r}")
 
 
-def _run_one(spec: Fig6Agent, episodes: int, seed: int, max_steps: int) -> dict[str, Any]:
-    """Train (or, for ``Random``, run) one agent; per-episode returns, lengths and wall time."""
-    if spec.algorithm == "SarsaLambda" and spec.features == "table":
-        tab = Fig5Agent("SarsaLambda", spec.alpha, spec.epsilon, spec.gamma, spec.lam)
-        return _run_tabular(tab, episodes, seed, max_steps)
-    env = make_skill_env(SKILL, max_steps=max_steps, env_kwargs={"obs_mode": "continuous"})
+def _make_agent(spec: Fig6Agent, env: Any, seed: int) -> LinearSarsaLambda | LSPI:
     space = env.observation_space
     low, high = np.asarray(space.low, np.float64), np.asarray(space.high, np.float64)
+    feats = make_features(spec.features, low, high)
+    if spec.algorithm == "LinearSarsaLambda":
+        return LinearSarsaLambda(
+            space, env.action_space, features=feats, alpha=spec.alpha,
+            gamma=spec.gamma, epsilon=spec.epsilon, lam=spec.lam, seed=seed,
+        )  # fmt: skip
+    if spec.algorithm == "LSPI":
+        return LSPI(
+            space, env.action_space, features=feats, gamma=spec.gamma,
+            epsilon=spec.epsilon, refit_every=spec.refit_every,
+            max_samples=spec.max_samples, max_iterations=spec.max_iterations, seed=seed,
+        )  # fmt: skip
+    raise ValueError(f"unknown algorithm {spec.algorithm!r}")
+
+
+def _warm_start(agent: LinearSarsaLambda | LSPI, env: Any, seed: int, demos: int) -> None:
+    rollouts = gait_rollouts(env, SKILL, demos, seed=seed + DEMO_SEED_OFFSET)
+    if isinstance(agent, LSPI):
+        agent.fit(concatenate(rollouts))
+    else:
+        seed_linear_from_demonstrations(agent, rollouts)
+
+
+def run_agent(
+    spec: Fig6Agent,
+    variant: str,
+    seed: int,
+    episodes: int,
+    max_steps: int,
+    demo_episodes: int = DEMO_EPISODES,
+) -> dict[str, Any]:
+    """One job: train (``Random``: run) ``spec``; per-episode returns, lengths and wall s."""
+    if spec.algorithm == "SarsaLambda" and spec.features == "table":
+        tab = Fig5Agent("SarsaLambda", spec.alpha, spec.epsilon, spec.gamma, spec.lam)
+        return run_tabular(tab, variant, seed, episodes, max_steps, demo_episodes)
+    env = make_skill_env(SKILL, max_steps=max_steps, env_kwargs={"obs_mode": "continuous"})
     t0 = time.perf_counter()
     try:
         if spec.algorithm == "Random":
             res = evaluate(env, RandomPolicy(seed), episodes, seed=seed)
         else:
-            feats = make_features(spec.features, low, high)
-            agent: Any
-            if spec.algorithm == "LinearSarsaLambda":
-                agent = LinearSarsaLambda(
-                    space, env.action_space, features=feats, alpha=spec.alpha,
-                    gamma=spec.gamma, epsilon=spec.epsilon, lam=spec.lam, seed=seed,
-                )  # fmt: skip
-            elif spec.algorithm == "LSPI":
-                agent = LSPI(
-                    space, env.action_space, features=feats, gamma=spec.gamma,
-                    epsilon=spec.epsilon, refit_every=spec.refit_every,
-                    max_samples=spec.max_samples, max_iterations=spec.max_iterations, seed=seed,
-                )  # fmt: skip
-            else:
-                raise ValueError(f"unknown algorithm {spec.algorithm!r}")
+            agent = _make_agent(spec, env, seed)
+            if variant == "warm":
+                _warm_start(agent, env, seed, demo_episodes)
             res = train(env, agent, episodes, seed=seed)
     finally:
         env.close()
@@ -164,99 +224,84 @@ def _run_one(spec: Fig6Agent, episodes: int, seed: int, max_steps: int) -> dict[
 def run_fig6(
     out_dir: str | os.PathLike[str],
     *,
-    episodes: int = 200,
-    seed: int = 0,
+    episodes: int = DEFAULT_EPISODES,
+    seeds: Sequence[int] = (0, 1, 2, 3, 4),
+    variants: Sequence[str] = VARIANTS,
     quick: bool = False,
     agents: tuple[Fig6Agent, ...] | None = None,
     block: int = 25,
     max_steps: int = 40,
+    demo_episodes: int = DEMO_EPISODES,
     workers: int = 2,
+    progress: bool = False,
 ) -> dict[str, Path]:
-    """Train every agent of Fig. 6 on ``rotate_right`` and write ``fig6.csv`` and ``fig6.png``.
+    """Train every agent of Fig. 6 per seed and variant; write ``fig6.csv``, ``.png``, ``.md``.
 
-    ``quick``: at most 12 episodes of 10 actions, blocks of ``min(block, episodes)`` and LSPI
-    refits every ``max(1, episodes // 3)`` episodes (for tests). All agents share ``seed``.
-    Returns ``{"csv": path, "png": path}``.
+    ``quick``: at most 12 episodes of 10 actions, the first two seeds, 3 demonstrations,
+    blocks of ``min(block, episodes)`` and LSPI refits every ``max(1, episodes // 3)``
+    episodes (for tests). Returns ``{"csv": path, "png": path, "md": path}``.
     """
-    if episodes < 1:
-        raise ValueError(f"episodes must be >= 1, got {episodes}")
     specs = agents if agents is not None else (QUICK_AGENTS if quick else FIG6_AGENTS)
     if quick:
-        episodes = min(episodes, 12)
-        max_steps = min(max_steps, 10)
-        block = min(block, episodes)
-        specs = tuple(
-            Fig6Agent(**{**s.__dict__, "refit_every": max(1, episodes // 3)})
-            if s.algorithm == "LSPI"
-            else s
-            for s in specs
-        )
-    if block > episodes:
-        raise ValueError(f"block={block} is longer than episodes={episodes}")
+        episodes, seeds, max_steps = min(episodes, 12), tuple(seeds)[:2], min(max_steps, 10)
+        block, demo_episodes = min(block, max(episodes, 1)), min(demo_episodes, 3)
+        refit = max(1, episodes // 3)
+        specs = tuple(replace(s, refit_every=refit) if s.algorithm == "LSPI" else s for s in specs)
+    check_budget(episodes, block, seeds, variants)
+    jobs = [
+        (spec, variant, int(seed), episodes, max_steps, demo_episodes)
+        for variant in variants
+        for spec in specs
+        for seed in seeds
+    ]
+    results = run_jobs(
+        run_agent, jobs, workers=workers, label="fig6", progress=progress, cost=_cost
+    )
+    rows = []
+    for (spec, variant, seed, *_), res in zip(jobs, results, strict=True):
+        rows += curve_rows(spec.columns(), variant, seed, res, block)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    if workers > 1 and len(specs) > 1:
-        ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=min(workers, len(specs)), mp_context=ctx) as pool:
-            futures = [pool.submit(_run_one, s, episodes, seed, max_steps) for s in specs]
-            results = [f.result() for f in futures]
-    else:
-        results = [_run_one(s, episodes, seed, max_steps) for s in specs]
-    rows: list[dict[str, Any]] = []
-    for spec, res in zip(specs, results, strict=True):
-        curve = reward_per_step_blocks(res["returns"], res["lengths"], block)
-        lengths = np.asarray(res["lengths"], dtype=np.float64)[: curve.size * block]
-        steps = lengths.reshape(curve.size, block).mean(axis=1)
-        for k, value in enumerate(curve):
-            rows.append(
-                {
-                    "label": spec.label,
-                    "algorithm": spec.algorithm,
-                    "features": spec.features,
-                    "alpha": spec.alpha,
-                    "gamma": spec.gamma,
-                    "epsilon": spec.epsilon,
-                    "lam": spec.lam,
-                    "block": k,
-                    "episode": (k + 1) * block,
-                    "reward_per_step": float(value),
-                    "steps_per_episode": float(steps[k]),
-                    "wall_seconds": res["wall_seconds"],
-                }
-            )
-    csv_path = atomic_write_csv(
-        out / "fig6.csv", CSV_COLUMNS, ([row[c] for c in CSV_COLUMNS] for row in rows)
-    )
-    png_path = plot_fig6(csv_path, out / "fig6.png", block=block)
-    return {"csv": csv_path, "png": png_path}
+    csv_path = write_curves(out / "fig6.csv", CSV_COLUMNS, rows)
+    return write_report(csv_path, out, "fig6", FIG6_TITLE)
 
 
-def plot_fig6(
-    csv_path: str | os.PathLike[str], png_path: str | os.PathLike[str], *, block: int = 25
-) -> Path:
-    """Plot reward per step against episodes, one line per agent (matplotlib, Agg backend)."""
-    title = "Fig. 6: learning rotate_right (z axis), continuous agents vs. tabular"
-    return plot_reward_per_step(csv_path, png_path, title=title, block=block)
+def _cost(job: tuple[Any, ...]) -> float:
+    """Relative run time of a job (LSPI's refits cost most, warm starts add rollouts)."""
+    spec, variant = job[0], job[1]
+    base = {"LSPI": 4.0, "LinearSarsaLambda": 2.0}.get(spec.algorithm, 1.0)
+    return base * (1.5 if variant == "warm" else 1.0)
+
+
+FIG6_TITLE = "Fig. 6: learning rotate_right (z axis), continuous agents vs. tabular"
 
 
 def main(argv: list[str] | None = None) -> None:
+    """Command line (see the module docstring)."""
     parser = argparse.ArgumentParser(description="Reproduce Fig. 6 (continuous agents, z rotation)")
-    parser.add_argument("out_dir", help="folder for fig6.csv and fig6.png")
-    parser.add_argument("--episodes", type=int, default=200, help="episodes per agent")
-    parser.add_argument("--seed", type=int, default=0, help="seed of agents and env")
+    parser.add_argument("out_dir", help="folder for fig6.csv, fig6.png and fig6.md")
+    parser.add_argument("--episodes", type=int, default=DEFAULT_EPISODES, help="per run")
+    parser.add_argument("--seeds", default="0-4", help="e.g. 0-4 or 0,1,2")
+    parser.add_argument("--variant", default="both", help="scratch, warm or both")
     parser.add_argument("--max-steps", type=int, default=40, help="actions per episode")
     parser.add_argument("--workers", type=int, default=2, help="parallel processes")
     parser.add_argument("--quick", action="store_true", help="few, short episodes")
     args = parser.parse_args(argv)
+    try:
+        seeds, variants = parse_seeds(args.seeds), parse_variants(args.variant)
+    except ValueError as exc:
+        parser.error(str(exc))
     paths = run_fig6(
         args.out_dir,
         episodes=args.episodes,
-        seed=args.seed,
+        seeds=seeds,
+        variants=variants,
         quick=args.quick,
         max_steps=args.max_steps,
         workers=args.workers,
+        progress=True,
     )
-    print(f"wrote {paths['csv']} and {paths['png']}")
+    print(f"wrote {paths['csv']}, {paths['png']} and {paths['md']}")
 
 
 if __name__ == "__main__":
