@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import json
 from collections.abc import Callable
 from pathlib import Path
@@ -230,8 +231,21 @@ def test_hw_over_a_simulated_controller(
 def test_reproduce_fig6_quick(tmp_path) -> None:
     from dexgrip.cli.main import main
 
-    assert main(["reproduce", "fig6", "--quick", "--out", str(tmp_path / "f6"), "--quiet"]) == 0
-    assert (tmp_path / "f6" / "fig6.csv").is_file() and (tmp_path / "f6" / "fig6.png").is_file()
+    out = tmp_path / "f6"
+    argv = ["reproduce", "fig6", "--quick", "--episodes", "4", "--seeds", "0-1"]
+    assert main([*argv, "--variant", "scratch", "--out", str(out), "--quiet"]) == 0
+    assert all((out / f"fig6.{ext}").is_file() for ext in ("csv", "png", "md"))
+    with (out / "fig6.csv").open(newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert {(r["variant"], r["seed"]) for r in rows} == {("scratch", "0"), ("scratch", "1")}
+
+
+def test_reproduce_refuses_bad_seeds(cli_error: Callable[[list[str]], str]) -> None:
+    assert "'4-0': a range runs upwards, e.g. 0-4" in cli_error(
+        ["reproduce", "fig5", "--seeds", "4-0"]
+    )
+    assert "'x' is not a seed" in cli_error(["reproduce", "fig6", "--seeds", "x"])
+    assert "takes --seeds, e.g. --seeds 0-4" in cli_error(["reproduce", "fig5", "--seed", "3"])
 
 
 def test_robustness_writes_its_report(tmp_path) -> None:

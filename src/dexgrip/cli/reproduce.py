@@ -8,7 +8,9 @@ from pathlib import Path
 from dexgrip.cli._common import CliError, echo, positive_int, seed_int
 
 EPILOG = """examples:
-  dexgrip reproduce fig5 --quick                   # tabular agents on rotate_right
+  dexgrip reproduce fig5 --seeds 0-4               # tabular agents on rotate_right, 5 seeds
+  dexgrip reproduce fig6 --variant scratch         # continuous agents, from scratch only
+  dexgrip reproduce fig5 --quick                   # a first look (2 agents, 2 seeds)
   dexgrip reproduce fig7 --options runs/x/options  # high-level actions per episode, 5 seeds
   dexgrip reproduce timing --run runs/x            # learning-time table of a finished run
   dexgrip reproduce timing --quick                 # runs a quick main job first
@@ -20,7 +22,9 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         "reproduce",
         help="reproduce Fig. 5, 6, 7 or the learning-time table",
         description="fig5: tabular agents with different parameters on rotate_right, reward per "
-        "step every 25 episodes; fig6: the continuous agents; fig7: high-level "
+        "step every 25 episodes, mean and 95% band over seeds, from scratch and warm-started "
+        "from the hand-coded gait (CSV + PNG + Markdown table); fig6: the same for the "
+        "continuous agents; fig7: high-level "
         "actions per learning episode (CSV + PNG); timing: wall time per skill and for the "
         "high level beside the paper's 9 h / 1 h and simulated gripper time.",
         epilog=EPILOG,
@@ -30,14 +34,32 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", type=Path, default=None, help="folder (default runs/FIGURE)")
     p.add_argument("--quick", action="store_true", help="a small budget (for a first look)")
     p.add_argument("--episodes", type=positive_int, default=None, help="learning episodes")
-    p.add_argument("--seed", type=seed_int, default=0, help="seed (fig5, fig6, timing)")
-    p.add_argument("--seeds", default="0,1,2,3,4", help="fig7: comma list of seeds")
+    p.add_argument("--seed", type=seed_int, default=None, help="timing: seed (0)")
+    p.add_argument(
+        "--seeds", type=seed_list, default=(0, 1, 2, 3, 4), help="fig5-7: e.g. 0-4 or 0,1,2"
+    )
+    p.add_argument(
+        "--variant",
+        choices=("scratch", "warm", "both"),
+        default="both",
+        help="fig5, fig6: from scratch, warm-started from the gait, or both (default)",
+    )
     p.add_argument("--options", type=Path, default=None, help="fig7: options folder")
     p.add_argument("--run", type=Path, default=None, help="timing: a finished run folder")
     p.add_argument("--workers", type=positive_int, default=2, help="processes (2)")
     p.add_argument("--force", action="store_true", help="write into a non-empty --out")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_reproduce)
+
+
+def seed_list(value: str) -> tuple[int, ...]:
+    """argparse type: seeds as a range ``0-4``, a list ``0,1,2`` or both."""
+    from dexgrip.experiments.seeded import parse_seeds
+
+    try:
+        return parse_seeds(value)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc).removeprefix("--seeds ")) from None
 
 
 def _check_out(out: Path, force: bool) -> None:
@@ -48,35 +70,20 @@ def _check_out(out: Path, force: bool) -> None:
 def cmd_reproduce(args: argparse.Namespace) -> int:
     """Dispatch to :mod:`dexgrip.experiments`."""
     out = args.out or Path("runs") / args.figure
-    if args.figure == "fig5":
-        from dexgrip.experiments.fig5 import run_fig5
-
+    if args.seed is not None and args.figure != "timing":
+        raise CliError(f"--seed is for timing; {args.figure} takes --seeds, e.g. --seeds 0-4")
+    if args.figure in ("fig5", "fig6"):
         _check_out(out, args.force)
-        episodes = args.episodes or (50 if args.quick else 400)
-        paths = run_fig5(
-            out, episodes=episodes, seed=args.seed, quick=args.quick, workers=args.workers
-        )
-    elif args.figure == "fig6":
-        from dexgrip.experiments.fig6 import run_fig6
-
-        _check_out(out, args.force)
-        kw = {"seed": args.seed, "quick": args.quick}
-        if args.episodes is not None:
-            kw["episodes"] = args.episodes
-        paths = run_fig6(out, **kw)
+        paths = _run_band_figure(args, out)
     elif args.figure == "fig7":
         from dexgrip.experiments.fig7 import run_fig7
 
         if args.options is not None and not (args.options / "manifest.json").is_file():
             raise CliError(f"{args.options} is not an options folder (no manifest.json)")
-        try:
-            seeds = [int(s) for s in args.seeds.split(",")]
-        except ValueError:
-            raise CliError(f"--seeds {args.seeds!r}: give integers, e.g. 0,1,2") from None
         paths = run_fig7(
             out,
             episodes=args.episodes or 50,
-            seeds=seeds,
+            seeds=list(args.seeds),
             options=args.options,
             quick=args.quick,
             workers=args.workers,
@@ -93,7 +100,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
             out,
             run=args.run,
             quick=args.quick,
-            seed=args.seed,
+            seed=args.seed or 0,
             workers=args.workers,
             force=args.force,
             quiet=args.quiet,
@@ -102,3 +109,22 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     for name, path in dict(paths).items():
         echo(f"{name}: {path}")
     return 0
+
+
+def _run_band_figure(args: argparse.Namespace, out: Path) -> dict[str, Path]:
+    """Fig. 5 or 6 over ``--seeds`` and ``--variant``, at the module's default budget."""
+    from dexgrip.experiments import fig5, fig6
+    from dexgrip.experiments.seeded import parse_variants
+
+    module = fig5 if args.figure == "fig5" else fig6
+    run = fig5.run_fig5 if args.figure == "fig5" else fig6.run_fig6
+    episodes = args.episodes or (12 if args.quick else module.DEFAULT_EPISODES)
+    return run(
+        out,
+        episodes=episodes,
+        seeds=args.seeds,
+        variants=parse_variants(args.variant),
+        quick=args.quick,
+        workers=args.workers,
+        progress=not args.quiet,
+    )
