@@ -4,6 +4,12 @@
   ``python -m dexgrip.experiments.fig5 OUT_DIR``).
 - :mod:`dexgrip.experiments.fig6`: tile coding, RBFs and LSPI against the tabular baseline
   (``run_fig6``; ``python -m dexgrip.experiments.fig6 OUT_DIR``).
+- :mod:`dexgrip.experiments.seeded`: what Figs. 5 and 6 share: seed lists, the two variants
+  (from scratch, warm-started), the pool of (agent, variant, seed) jobs, the curve CSV.
+- :mod:`dexgrip.experiments.bands`: the t interval of a mean over seeds.
+- :mod:`dexgrip.experiments.band_report`: the banded figure and the summary table.
+- :mod:`dexgrip.experiments.warm_start`: the gait's rollouts and the warm start of the
+  feature agents.
 - :mod:`dexgrip.experiments.fig7`: high-level actions per learning episode.
 - :mod:`dexgrip.experiments.timing`: the learning-time table.
 """

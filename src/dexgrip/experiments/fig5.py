@@ -1,6 +1,6 @@
 """Fig. 5 of the paper: tabular TD agents with different parameters on the z-rotation skill.
 
-``python -m dexgrip.experiments.fig5 OUT_DIR [--episodes 400] [--seeds 0-4] [--quick]``
+``python -m dexgrip.experiments.fig5 OUT_DIR [--episodes 500] [--seeds 0-4] [--quick]``
 (or ``dexgrip reproduce fig5``).
 
 Every agent learns ``rotate_right`` with the paper's reward (1) from the ``grasp`` start (no
