@@ -342,6 +342,11 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
             self.render()
         return self._observe(state), reward, done, False, info
 
+    @property
+    def reading(self) -> GripperState | None:
+        """The backend reading behind the latest observation (None before the first reset)."""
+        return self._state
+
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:
             gym.logger.warn("render() called without render_mode; pass render_mode='rgb_array'")

@@ -9,7 +9,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from dexgrip.backends.base import Backend
+from dexgrip.backends.base import Backend, GripperState
 from dexgrip.backends.randomization import (
     PhysicsRanges,
     draw_physics,
@@ -205,6 +205,7 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
         self.action_space = spaces.Discrete(ORIENT_ACTION_SPACE.n)
         self.observation_space = spaces.Discrete(ORIENT_OBSERVATION_SPACE.n)
         self._hl: HighLevelState | None = None
+        self._reading: GripperState | None = None
         self._last_euler: np.ndarray | None = None
         self._last_height = 0.0
         self._counters = {"low_level_steps": 0, "drops": 0, "imu_glitches": 0, "ir_glitches": 0}
@@ -228,6 +229,7 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
         state = self.backend.reset(
             start, ball_quat=quat, seed=int(self.np_random.integers(2**31 - 1))
         )
+        self._reading = state
         self._last_euler = None
         self._last_height = 0.0
         self._counters = {"low_level_steps": 0, "drops": 0, "imu_glitches": 0, "ir_glitches": 0}
@@ -256,6 +258,7 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
             )
         else:
             steps, hl, fell, info = self._run_option(option, env, obs, info, before)
+        self._reading = env.reading
         height = float(info["height"])
         lost = self._lost(height)
         dropped = lost or fell or (before.held and not hl.held and option.skill != "lower")
@@ -269,6 +272,11 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
         info = self._info(steps, dropped)
         info["height"] = height
         return np.int64(hl.index), reward, bool(success or lost), False, info
+
+    @property
+    def reading(self) -> GripperState | None:
+        """The backend reading at the end of the latest high-level step (or reset)."""
+        return self._reading
 
     def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":
