@@ -19,6 +19,7 @@ COMMANDS = [
     ["plot"],
     ["sweep"],
     ["reproduce"],
+    ["record"],
     ["hw"],
     ["hw", "check"],
     ["hw", "jog"],

@@ -12,6 +12,9 @@ RULES = {
     "training/pipeline.py": ("dexgrip.cli", "dexgrip.experiments"),
     "training/run_folder.py": ("dexgrip.cli", "dexgrip.experiments", "dexgrip.hierarchy"),
     "training/config.py": ("dexgrip.cli", "dexgrip.experiments"),
+    "training/datasets.py": ("dexgrip.cli", "dexgrip.experiments", "dexgrip.hierarchy"),
+    "training/recording.py": ("dexgrip.cli", "dexgrip.experiments"),
+    "training/demonstrations.py": ("dexgrip.cli", "dexgrip.experiments"),
     "experiments/fig7.py": ("dexgrip.cli",),
     "experiments/timing.py": ("dexgrip.cli",),
 }

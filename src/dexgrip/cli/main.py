@@ -18,6 +18,7 @@ from dexgrip.cli import (
     evaluate,
     hw,
     plot,
+    record,
     render,
     reproduce,
     robustness,
@@ -47,6 +48,7 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_parsers(sub)
     reproduce.add_parsers(sub)
     robustness.add_parsers(sub)
+    record.add_parsers(sub)
     hw.add_parsers(sub)
     return parser
 

@@ -1,0 +1,309 @@
+"""Minari datasets of dexgrip episodes: the step layout, writing and opening.
+
+`Minari <https://minari.farama.org>`_ is Farama's format for offline RL. A dexgrip dataset
+holds, per episode, Minari's arrays (``N`` actions, rewards, terminations and truncations;
+``N + 1`` observations and infos, the first from the reset) and:
+
+- ``infos``: the env's own info (numbers, flags, names, arrays and dicts of them, such as
+  ``reward_terms``; an entry an env leaves out at some step, e.g. the reward terms at the
+  reset, is NaN for floats, -1 for integers, False for flags, "" for names; a tuple of names
+  is one comma-joined name), plus ``infos["sensors"]``: the
+  :class:`~dexgrip.backends.GripperState` the observation was computed from, and, where the
+  backend has ground truth (simulation), ``infos["truth"]``: the
+  :class:`~dexgrip.backends.base.GroundTruth` at the same instant.
+- episode metadata (``dataset.storage.get_episode_metadata``): Minari's ``seed`` of the reset,
+  and ``policy``, ``env`` (``skill`` or ``orient``), ``skill``, ``sensors`` (profile name),
+  ``randomized``, ``physics`` (the gripper drawn at the reset, ``None`` fields left out),
+  ``return`` and ``length``.
+- dataset metadata (``dataset.storage.metadata["dexgrip"]``): the dexgrip version, the env id
+  and arguments, the policy, the sensor profile's values, the randomisation ranges and the
+  recording seed. The env spec itself is Minari's (``dataset.recover_environment()``).
+
+Data are HDF5 (h5py) and JSON; nothing is pickled. ``minari`` is an optional dependency
+(``pip install "dexgrip[dataset]"``); datasets live under ``MINARI_DATASETS_PATH`` (default
+``~/.minari/datasets``), as Minari's own.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import shutil
+import tempfile
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dexgrip._atomic import jsonable
+
+__all__ = [
+    "LAYOUT_VERSION",
+    "DatasetError",
+    "EpisodeRecord",
+    "check_new",
+    "dataset_path",
+    "datasets_root",
+    "open_dataset",
+    "require_minari",
+    "write_dataset",
+]
+
+#: Version of the step layout above (``metadata["dexgrip"]["layout"]``).
+LAYOUT_VERSION = 1
+_MINARI_HINT = 'pip install "dexgrip[dataset]"'
+
+
+class DatasetError(ValueError):
+    """A dataset that does not exist, exists already, or does not fit its use."""
+
+
+def require_minari() -> Any:
+    """The ``minari`` module, or a :class:`DatasetError` with the install hint."""
+    try:
+        import h5py  # noqa: F401  (Minari's HDF5 storage)
+        import minari
+        import PIL  # noqa: F401  (imported by that storage, undeclared)
+    except ImportError:
+        raise DatasetError(f"datasets need Minari with HDF5: {_MINARI_HINT}") from None
+    return minari
+
+
+# --- one episode ------------------------------------------------------------------------------
+def _leaf(key: str, value: Any) -> Any:
+    """A value as Minari stores it: numpy scalar or array, or str; None = absent."""
+    if value is None or isinstance(value, str):
+        return value
+    if isinstance(value, bool | np.bool_):
+        return np.bool_(value)
+    if isinstance(value, int | np.integer):
+        return np.int64(value)
+    if isinstance(value, float | np.floating):
+        return np.float64(value)
+    if isinstance(value, tuple | list) and value and all(isinstance(v, str) for v in value):
+        return ",".join(value)
+    arr = np.asarray(value)
+    if arr.dtype.kind == "b":
+        return arr.copy()
+    if arr.dtype.kind in "iu":
+        return arr.astype(np.int64)
+    if arr.dtype.kind == "f":
+        return arr.astype(np.float64)
+    raise TypeError(f"info entry {key!r} = {value!r} cannot be stored in a dataset")
+
+
+def flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """``{"a": {"b": 1}}`` -> ``{"a/b": np.int64(1)}`` (leaves as :func:`_leaf`; None dropped)."""
+    flat: dict[str, Any] = {}
+    for k, v in tree.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, Mapping):
+            flat.update(flatten(v, key + "/"))
+        elif dataclasses.is_dataclass(v) and not isinstance(v, type):
+            flat.update(flatten(dataclasses.asdict(v), key + "/"))
+        else:
+            leaf = _leaf(key, v)
+            if leaf is not None:
+                flat[key] = leaf
+    return flat
+
+
+def _blank(template: Any) -> Any:
+    """The "not given" value of ``template``'s type and shape."""
+    if isinstance(template, str):
+        return ""
+    arr = np.asarray(template)
+    fill: Any = {"f": math.nan, "b": False}.get(arr.dtype.kind, -1)
+    out = np.full(arr.shape, fill, dtype=arr.dtype)
+    return out if arr.shape else out[()]
+
+
+def _nest(flat: Mapping[str, Any]) -> dict[str, Any]:
+    tree: dict[str, Any] = {}
+    for key, value in flat.items():
+        *parents, leaf = key.split("/")
+        node = tree
+        for p in parents:
+            node = node.setdefault(p, {})
+        node[leaf] = value
+    return tree
+
+
+def _column(values: list[Any]) -> Any:
+    return values if isinstance(values[0], str) else np.asarray(values)
+
+
+class EpisodeRecord:
+    """One episode in the making: the reset, then one :meth:`add` per step."""
+
+    def __init__(self, observation: Any, info: Mapping[str, Any]) -> None:
+        self.observations = [np.asarray(observation)]
+        self.infos = [flatten(info)]
+        self.actions: list[Any] = []
+        self.rewards: list[float] = []
+        self.terminations: list[bool] = []
+        self.truncations: list[bool] = []
+
+    def add(
+        self,
+        action: Any,
+        observation: Any,
+        reward: float,
+        terminated: bool,
+        truncated: bool,
+        info: Mapping[str, Any],
+    ) -> None:
+        self.actions.append(np.asarray(action))
+        self.observations.append(np.asarray(observation))
+        self.rewards.append(float(reward))
+        self.terminations.append(bool(terminated))
+        self.truncations.append(bool(truncated))
+        self.infos.append(flatten(info))
+
+    def __len__(self) -> int:
+        return len(self.actions)
+
+    def infos_columns(self) -> dict[str, Any]:
+        """Infos as nested dict of (N + 1, ...) columns; missing entries as :func:`_blank`."""
+        templates: dict[str, Any] = {}
+        for step in self.infos:
+            for k, v in step.items():
+                templates.setdefault(k, v)
+        cols = {
+            k: _column([step.get(k, _blank(t)) for step in self.infos])
+            for k, t in templates.items()
+        }
+        return _nest(cols)
+
+    def buffer(self, episode_id: int, seed: int | None) -> Any:
+        """Minari's ``EpisodeBuffer`` of this episode."""
+        from minari.data_collector import EpisodeBuffer
+
+        return EpisodeBuffer(
+            id=episode_id,
+            seed=seed,
+            observations=np.stack(self.observations),
+            actions=np.stack(self.actions),
+            rewards=self.rewards,
+            terminations=self.terminations,
+            truncations=self.truncations,
+            infos=self.infos_columns(),
+        )
+
+
+# --- datasets ---------------------------------------------------------------------------------
+def dataset_path(dataset_id: str) -> Path:
+    """Folder of ``dataset_id`` under Minari's root (``MINARI_DATASETS_PATH``)."""
+    require_minari()
+    from minari.dataset.minari_dataset import parse_dataset_id
+    from minari.storage.datasets_root_dir import get_dataset_path
+
+    try:
+        parse_dataset_id(dataset_id)
+    except (ValueError, AssertionError, IndexError):
+        raise DatasetError(
+            f"dataset id {dataset_id!r} is not a Minari id; use NAMESPACE/NAME-vN, e.g. "
+            "dexgrip/rotate_right/gait-v0"
+        ) from None
+    return Path(get_dataset_path(dataset_id))
+
+
+def check_new(dataset_id: str, *, force: bool = False) -> Path:
+    """Folder for a new dataset ``dataset_id``; a :class:`DatasetError` if the id is not a
+    Minari id, or if the dataset exists and not ``force``."""
+    final = dataset_path(dataset_id)
+    if final.exists() and not force:
+        raise DatasetError(
+            f"dataset {dataset_id} exists at {final}; pass --force to replace it or choose "
+            "another --id"
+        )
+    return final
+
+
+def datasets_root() -> Path:
+    """Minari's local root: ``MINARI_DATASETS_PATH``, else ``~/.minari/datasets``."""
+    require_minari()
+    from minari.storage.datasets_root_dir import get_dataset_path
+
+    return Path(get_dataset_path())
+
+
+def write_dataset(
+    dataset_id: str,
+    episodes: Iterable[tuple[EpisodeRecord, int | None, Mapping[str, Any]]],
+    *,
+    env: Any,
+    metadata: Mapping[str, Any],
+    description: str,
+    force: bool = False,
+) -> Any:
+    """Write ``(record, reset seed, episode metadata)`` items as Minari dataset ``dataset_id``.
+
+    The episodes go into a temporary folder beside the dataset's, which replaces it only when
+    all are written (an interrupted recording leaves no dataset). ``env``: the env they were
+    recorded on (its spec and spaces are stored). ``metadata`` goes to
+    ``metadata["dexgrip"]``. An existing dataset is a :class:`DatasetError` unless ``force``.
+    Returns the :class:`minari.MinariDataset`.
+    """
+    minari = require_minari()
+    from minari.dataset.minari_storage import MinariStorage
+    from minari.namespace import create_namespace, list_local_namespaces
+
+    final = check_new(dataset_id, force=force)
+    namespace = dataset_id.rsplit("/", 1)[0] if "/" in dataset_id else None
+    if namespace is not None and namespace not in list_local_namespaces():
+        create_namespace(namespace)
+    final.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}.", dir=final.parent))
+    tmp.chmod(final.parent.stat().st_mode & 0o777)  # mkdtemp's 0o700 would stay on the dataset
+    try:
+        storage = MinariStorage.new(
+            tmp / "data",
+            observation_space=env.observation_space,
+            action_space=env.action_space,
+            env_spec=env.spec,
+            data_format="hdf5",
+        )
+        storage.update_metadata(
+            {
+                "dataset_id": dataset_id,
+                "minari_version": minari.__version__,
+                "author": {"dexgrip record"},
+                "algorithm_name": str(metadata.get("policy", {}).get("name", "")),
+                "description": description,
+                "requirements": [f"dexgrip=={metadata['version']}"],
+                "dexgrip": jsonable(dict(metadata)),
+            }
+        )
+        episode_meta = []
+        for i, (record, seed, meta) in enumerate(episodes):
+            storage.update_episodes([record.buffer(i, seed)])
+            episode_meta.append(flatten(meta))
+        storage.update_episode_metadata(episode_meta)
+        if final.exists():
+            shutil.rmtree(final)
+        os.replace(tmp, final)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return minari.MinariDataset(final / "data")
+
+
+def open_dataset(source: str | os.PathLike[str]) -> Any:
+    """A :class:`minari.MinariDataset` from a dataset id (under ``MINARI_DATASETS_PATH``) or a
+    dataset's folder (the one holding ``data/``, or ``data/`` itself)."""
+    minari = require_minari()
+    path = Path(source)
+    for candidate in (path / "data", path):
+        if (candidate / "metadata.json").is_file():
+            return minari.MinariDataset(candidate)
+    if not os.path.isabs(source):
+        found = dataset_path(str(source)) / "data"
+        if (found / "metadata.json").is_file():
+            return minari.MinariDataset(found)
+    raise DatasetError(
+        f"no Minari dataset {str(source)!r}: give a dataset id under MINARI_DATASETS_PATH "
+        f"({datasets_root()}) or a dataset folder; dexgrip record writes one"
+    )
