@@ -148,6 +148,10 @@ class SkillTrainingConfig:
             posture's at least 4 actions after the last such return (>= 0; 0 = off): shaping
             towards cycles through the grasp, where options can stop safely.
         demo_episodes: hand-coded rollouts that seed the table before learning (0 = none).
+        demo_dataset: a Minari dataset of this skill's env (an id under
+            ``MINARI_DATASETS_PATH`` or its folder; ``dexgrip record``) whose first
+            ``demo_episodes`` episodes are the demonstrations instead of gait rollouts
+            (:mod:`dexgrip.training.demonstrations`); None = play the gait.
         demo_sweeps: backward Q-learning sweeps over those rollouts.
         demo_alpha: step size of the demo sweeps in (0, 1].
         pause_tiebreak: after training, give the pause action (7, 7) a tiny bonus (1e-3) in
@@ -185,6 +189,7 @@ class SkillTrainingConfig:
     progress_clip: float | None = None
     grasp_bonus: float = 0.0
     demo_episodes: int = 0
+    demo_dataset: str | None = None
     demo_sweeps: int = 3
     demo_alpha: float = 0.5
     pause_tiebreak: bool = True
@@ -239,6 +244,8 @@ class SkillTrainingConfig:
             raise ValueError(f"drop_penalty must be <= 0, got {self.drop_penalty}")
         if not 0.0 < self.demo_alpha <= 1.0:
             raise ValueError(f"demo_alpha must lie in (0, 1], got {self.demo_alpha}")
+        if self.demo_dataset is not None and not isinstance(self.demo_dataset, str):
+            raise ValueError(f"demo_dataset must be a dataset id, got {self.demo_dataset!r}")
         if self.max_actions is not None and (
             isinstance(self.max_actions, bool)
             or not isinstance(self.max_actions, int | np.integer)
@@ -714,7 +721,19 @@ def train_skill(
     t0 = time.perf_counter()
     demo: dict[str, float] = {}
     try:
-        if cfg.demo_episodes:
+        if cfg.demo_episodes and cfg.demo_dataset is not None:
+            from dexgrip.training.demonstrations import seed_from_dataset
+
+            demo = seed_from_dataset(
+                agent,
+                env,
+                skill,
+                cfg.demo_dataset,
+                cfg.demo_episodes,
+                sweeps=cfg.demo_sweeps,
+                alpha=cfg.demo_alpha,
+            )
+        elif cfg.demo_episodes:
             demo = seed_from_demonstrations(
                 agent,
                 env,

@@ -1,0 +1,106 @@
+"""Demonstrations from a Minari dataset: the training env's shaping and view, and a seeded table
+that acts like the recorded gait."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import dexgrip  # noqa: F401  (registers the envs)
+
+pytest.importorskip("minari")
+pytest.importorskip("h5py")
+
+from dexgrip.training.datasets import DatasetError, open_dataset
+from dexgrip.training.demonstrations import _shaped, dataset_rollouts
+from dexgrip.training.recording import GaitPolicy, RandomActions, record
+from dexgrip.training.skills import (
+    default_config,
+    evaluate_skill,
+    make_agent,
+    make_skill_env,
+    skill_observation,
+    train_skill,
+)
+
+SKILL = "rotate_right"
+
+
+@pytest.fixture(autouse=True)
+def _root(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path / "datasets"))
+
+
+def _record(dataset_id: str, policy: object, steps: int, seed: int, skill: str = SKILL) -> None:
+    env = gym.make("dexgrip/Skill-v0", skill=skill)
+    try:
+        record(dataset_id, env, policy, steps, seed=seed)  # type: ignore[arg-type]
+    finally:
+        env.close()
+
+
+@pytest.mark.parametrize("policy", ["gait", "random"])
+def test_dataset_steps_get_the_training_envs_shaping_and_view(policy: str) -> None:
+    """The recorded episode, stepped again through the training env (``VariedStarts`` without
+    start variation: its reset seed is the recorder's first episode seed), earns the rewards
+    and shows the observations the dataset's are turned into."""
+    pol = GaitPolicy(SKILL) if policy == "gait" else RandomActions(49, seed=1)
+    _record(f"dexgrip/{SKILL}/{policy}-v0", pol, 40, seed=11)
+
+    ds = open_dataset(f"dexgrip/{SKILL}/{policy}-v0")
+    ep = ds[0]
+    env = make_skill_env(
+        SKILL, drop_penalty=-100.0, progress_clip=5.0, grasp_bonus=3.0, max_steps=100,
+        observation="both",
+    )  # fmt: skip
+    try:
+        obs, _ = env.reset(seed=11)
+        rewards, views = [], [obs]
+        for a in ep.actions:
+            obs, r, _, _, _ = env.step(int(a))
+            rewards.append(r)
+            views.append(obs)
+        shaped = _shaped(env, ep)
+        np.testing.assert_allclose(shaped, rewards, rtol=0, atol=1e-9)
+        levels = ep.infos["levels"]
+        for t, view in enumerate(views):
+            mine = skill_observation(ep.observations[t], {"levels": levels[t]}, "both")
+            np.testing.assert_array_equal(mine, view)
+        extra = shaped - ep.rewards
+        raw = ep.infos["reward_terms"]["progress"][1:]
+        clipped = np.clip(raw, -5.0, 5.0) - raw
+        if policy == "gait":  # the gait passes the grasp levels and turns > 5 deg per step
+            assert np.isclose(extra - clipped, 3.0, atol=1e-9).any() and (clipped != 0).any()
+        else:  # random actions drop the ball
+            assert ep.terminations[-1] and extra[-1] <= -100.0
+        agent = make_agent(env, default_config(SKILL))
+        (rollout,) = dataset_rollouts(ds, env, agent, SKILL, 1)
+        assert [t[1] for t in rollout] == list(ep.actions)
+        np.testing.assert_allclose([t[2] for t in rollout], shaped)
+    finally:
+        env.close()
+
+
+def test_a_table_seeded_from_a_gait_dataset_acts_like_the_gait() -> None:
+    _record(f"dexgrip/{SKILL}/gait-v0", GaitPolicy(SKILL), 400, seed=4)
+    cfg = default_config(
+        SKILL, demo_dataset=f"dexgrip/{SKILL}/gait-v0", demo_episodes=4, episodes=0
+    )
+    res = train_skill(SKILL, cfg)
+    assert res.demo["episodes"] == 4 and res.demo["transitions"] == 400
+    grasp = {"warmup_steps": 0, "chain_prob": 0.0, "max_steps": 40, "observation": "both"}
+    m = evaluate_skill(SKILL, res.agent, 4, seed=9, **grasp)
+    assert m.drop_rate == 0.0 and m.progress_per_action > 3.0  # the gait's pace (6 deg/action)
+    assert m.success_rate == 1.0
+
+
+def test_a_dataset_of_another_skill_is_refused() -> None:
+    _record("dexgrip/lift/gait-v0", GaitPolicy("lift"), 5, seed=0, skill="lift")
+    cfg = default_config(SKILL, demo_dataset="dexgrip/lift/gait-v0", episodes=0)
+    with pytest.raises(DatasetError, match="lift.*record --skill rotate_right"):
+        train_skill(SKILL, cfg)
+    with pytest.raises(DatasetError, match="no Minari dataset"):
+        train_skill(SKILL, default_config(SKILL, demo_dataset="dexgrip/none/x-v0", episodes=0))
