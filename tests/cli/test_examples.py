@@ -42,3 +42,18 @@ def test_render_gait(tmp_path: Path) -> None:
     out = _run("render_gait.py", "--steps", "2", "--width", "64", "--height", "48", "--out",
                "g.gif", cwd=tmp_path)  # fmt: skip
     assert "3 frames" in out and (tmp_path / "g.gif").stat().st_size > 0
+
+
+def test_baselines_tabular(tmp_path: Path) -> None:
+    out = _run("baselines.py", "--skills", "lift", "--agents", "random,gait,tabular_paper",
+               "--actions", "60", "--eval-episodes", "1", "--out", "bl", cwd=tmp_path)  # fmt: skip
+    assert "lift          tabular_paper" in out
+    rows = (tmp_path / "bl" / "baselines.csv").read_text().splitlines()
+    assert len(rows) == 4 and rows[0].startswith("skill,agent,seed,train_actions")
+
+
+def test_baselines_deep_agents(tmp_path: Path) -> None:
+    pytest.importorskip("stable_baselines3")  # the [baselines] extra, not in the test extra
+    out = _run("baselines.py", "--skills", "rotate_right", "--agents", "dqn,ppo", "--actions",
+               "64", "--eval-episodes", "1", "--out", "bl", cwd=tmp_path)  # fmt: skip
+    assert "rotate_right  dqn" in out and "rotate_right  ppo" in out
