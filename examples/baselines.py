@@ -21,7 +21,8 @@ episodes; the actions that prepare chained and task starts are not counted, as i
 on its demonstrations). Every policy is then evaluated greedily with
 ``dexgrip.training.skills.evaluate_skill`` from the starts of ``evaluation_starts(default_config)``
 on ``--eval-episodes`` episodes from ``--eval-seed``. Writes ``baselines.csv`` and
-``baselines.json`` (one row per skill x agent x seed) to ``--out``; rows already there from a
+``baselines.json`` (one row per skill x agent x seed) and ``baselines.md`` (a Markdown table,
+means over the seeds) to ``--out``; rows already there from a
 call with the same budget and evaluation are kept, not rerun.
 
 Needs ``pip install "dexgrip[baselines]"`` (Stable-Baselines3 and PyTorch) for ``dqn``/``ppo``.
@@ -226,11 +227,43 @@ def earlier_rows(out: Path, args: Args) -> list[dict[str, Any]]:
 
 
 def write(out: Path, args: Args, rows: list[dict[str, Any]]) -> None:
-    """``baselines.csv`` and ``baselines.json`` in ``out`` (rewritten after every row)."""
-    from dexgrip._atomic import atomic_write_csv, atomic_write_json
+    """``baselines.csv``, ``baselines.json`` and ``baselines.md`` in ``out`` (after every row)."""
+    from dexgrip._atomic import atomic_write_csv, atomic_write_json, atomic_write_text
 
     atomic_write_csv(out / "baselines.csv", list(rows[0]), [list(r.values()) for r in rows])
     atomic_write_json(out / "baselines.json", {"args": dataclasses.asdict(args), "rows": rows})
+    atomic_write_text(out / "baselines.md", markdown(rows))
+
+
+COLUMNS = (
+    "| skill | agent | seeds | train actions | progress / action | drops | success | "
+    "actions to goal | actions / episode | train s | eval s | load |"
+)
+
+
+def markdown(rows: list[dict[str, Any]]) -> str:
+    """One table row per skill x agent: means over its seeds (train actions: the most)."""
+    import numpy as np
+
+    lines = [COLUMNS, "| --- | --- | ---: " + "| ---: " * 9 + "|"]
+    groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for r in rows:
+        groups.setdefault((r["skill"], r["agent"]), []).append(r)
+    for (skill, agent), rs in groups.items():
+
+        def mean(key: str, rs: list[dict[str, Any]] = rs) -> float:
+            values = [r[key] for r in rs if r[key] is not None]
+            return float(np.mean(values)) if values else float("nan")
+
+        trained = max(r["train_actions"] for r in rs)
+        lines.append(
+            f"| `{skill}` | {agent} | {len(rs)} | {trained or '-'} | "
+            f"{mean('progress_per_action'):.2f} {rs[0]['unit']} | {mean('drop_rate'):.2f} | "
+            f"{mean('success_rate'):.2f} | {mean('actions_to_goal'):.1f} | "
+            f"{mean('mean_length'):.1f} | {mean('train_wall_s'):.0f} | "
+            f"{mean('eval_wall_s'):.0f} | {mean('load_1min'):.1f} |"
+        )
+    return "\n".join(lines) + "\n"
 
 
 def main() -> None:
@@ -266,6 +299,8 @@ def main() -> None:
                     flush=True,
                 )
                 write(out, args, rows)
+    if rows:
+        write(out, args, rows)  # the table also when every row was there already
 
 
 if __name__ == "__main__":

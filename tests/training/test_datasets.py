@@ -150,5 +150,7 @@ def test_existing_dataset_and_interrupted_recording(_root: Path) -> None:
         env.close()
     folder = _root / "dexgrip" / "lift"
     assert sorted(p.name for p in folder.iterdir()) == ["gait-v0", "namespace_metadata.json"]
-    with pytest.raises(DatasetError, match="no Minari dataset"):
-        open_dataset("dexgrip/lift/broken-v0")
+    for missing in ("dexgrip/lift/broken-v0", "not a folder", str(folder)):
+        with pytest.raises(DatasetError, match="no Minari dataset"):
+            open_dataset(missing)
+    assert open_dataset(folder / "gait-v0").total_steps == 3  # a folder works as well as the id

@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 
 from dexgrip._atomic import jsonable
+from dexgrip._version import __version__
 
 __all__ = [
     "LAYOUT_VERSION",
@@ -273,7 +274,7 @@ def write_dataset(
                 "author": {"dexgrip record"},
                 "algorithm_name": str(metadata.get("policy", {}).get("name", "")),
                 "description": description,
-                "requirements": [f"dexgrip=={metadata['version']}"],
+                "requirements": [f"dexgrip=={metadata.get('version', __version__)}"],
                 "dexgrip": jsonable(dict(metadata)),
             }
         )
@@ -299,10 +300,12 @@ def open_dataset(source: str | os.PathLike[str]) -> Any:
     for candidate in (path / "data", path):
         if (candidate / "metadata.json").is_file():
             return minari.MinariDataset(candidate)
-    if not os.path.isabs(source):
+    try:
         found = dataset_path(str(source)) / "data"
-        if (found / "metadata.json").is_file():
-            return minari.MinariDataset(found)
+    except DatasetError:  # not an id: a folder that is not a dataset
+        found = path
+    if (found / "metadata.json").is_file():
+        return minari.MinariDataset(found)
     raise DatasetError(
         f"no Minari dataset {str(source)!r}: give a dataset id under MINARI_DATASETS_PATH "
         f"({datasets_root()}) or a dataset folder; dexgrip record writes one"
