@@ -3,10 +3,10 @@
     python benchmarks/bench_vector.py [--actions 4000] [--skill rotate_right] [--envs 2,4]
 
 Each variant plays ``--actions`` random actions in total (spread over its envs, autoreset on)
-and reports actions per wall second over all envs. A batched ``vector_entry_point`` would have
-to beat the async wrapper: the physics of one env is already one ``mj_step`` call per
-substep in C, so batching in one process can only save the Python bookkeeping, while async
-runs the envs on separate cores.
+and reports actions per wall second over all envs, then the share of one env's step time spent
+in ``mj_step`` (cProfile). A batched ``vector_entry_point`` would have to beat the async
+wrapper: batching envs in one process can only save the time outside ``mj_step`` (the Python
+bookkeeping), while async runs the envs' physics on separate cores.
 """
 
 from __future__ import annotations
@@ -34,6 +34,30 @@ def single(skill: str, actions: int, seed: int) -> float:
     elapsed = time.perf_counter() - start
     env.close()
     return actions / elapsed
+
+
+def physics_share(skill: str, actions: int, seed: int) -> float:
+    """Share of one env's step time spent inside ``mujoco.mj_step`` (cProfile)."""
+    import cProfile
+    import pstats
+
+    env = gym.make("dexgrip/Skill-v0", skill=skill)
+    env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    profile = cProfile.Profile()
+    profile.enable()
+    for a in rng.integers(0, 49, actions):
+        _, _, term, trunc, _ = env.step(int(a))
+        if term or trunc:
+            env.reset()
+    profile.disable()
+    env.close()
+    stats = pstats.Stats(profile).stats  # type: ignore[attr-defined]
+    total = sum(v[2] for v in stats.values())  # own time of every function
+    physics = sum(
+        v[2] for k, v in stats.items() if k[2] == "<built-in method mujoco._functions.mj_step>"
+    )
+    return physics / total
 
 
 def vector(skill: str, actions: int, seed: int, n: int, mode: str) -> tuple[float, float]:
@@ -68,6 +92,10 @@ def main() -> None:
         for mode in ("sync", "async"):
             rate, started = vector(args.skill, args.actions, args.seed, n, mode)
             print(f"| make_vec {mode} | {n} | {rate:.0f} | {rate / base:.2f} | {started:.1f} |")
+    share = physics_share(args.skill, args.actions // 4, args.seed)
+    print(
+        f"one env's step time inside mj_step: {share:.0%} (the most batching could save: the rest)"
+    )
     print(f"load average after {os.getloadavg()[0]:.2f}")
 
 

@@ -27,6 +27,7 @@ Data are HDF5 (h5py) and JSON; nothing is pickled. ``minari`` is an optional dep
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import os
 import shutil
@@ -73,8 +74,23 @@ def require_minari() -> Any:
 
 
 # --- one episode ------------------------------------------------------------------------------
+#: numpy kinds of stored arrays -> their dtype.
+_DTYPES = {"b": np.dtype(np.bool_), "i": np.dtype(np.int64), "u": np.dtype(np.int64)}
+_DTYPES["f"] = np.dtype(np.float64)
+
+
+def _array(key: str, value: Any) -> np.ndarray:
+    arr = np.asarray(value)
+    dtype = _DTYPES.get(arr.dtype.kind)
+    if dtype is None:
+        raise TypeError(f"info entry {key!r} = {value!r} cannot be stored in a dataset")
+    return arr.astype(dtype, copy=False)  # readings and infos are fresh arrays every step
+
+
 def _leaf(key: str, value: Any) -> Any:
     """A value as Minari stores it: numpy scalar or array, or str; None = absent."""
+    if isinstance(value, np.ndarray):
+        return _array(key, value)
     if value is None or isinstance(value, str):
         return value
     if isinstance(value, bool | np.bool_):
@@ -85,30 +101,33 @@ def _leaf(key: str, value: Any) -> Any:
         return np.float64(value)
     if isinstance(value, tuple | list) and value and all(isinstance(v, str) for v in value):
         return ",".join(value)
-    arr = np.asarray(value)
-    if arr.dtype.kind == "b":
-        return arr.copy()
-    if arr.dtype.kind in "iu":
-        return arr.astype(np.int64)
-    if arr.dtype.kind == "f":
-        return arr.astype(np.float64)
-    raise TypeError(f"info entry {key!r} = {value!r} cannot be stored in a dataset")
+    return _array(key, value)
+
+
+@functools.cache
+def _field_names(cls: type) -> tuple[str, ...]:
+    return tuple(f.name for f in dataclasses.fields(cls))
 
 
 def flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
-    """``{"a": {"b": 1}}`` -> ``{"a/b": np.int64(1)}`` (leaves as :func:`_leaf`; None dropped)."""
+    """``{"a": {"b": 1}}`` -> ``{"a/b": np.int64(1)}`` (leaves as :func:`_leaf`, dataclasses
+    as dicts of their fields; None dropped)."""
     flat: dict[str, Any] = {}
     for k, v in tree.items():
         key = f"{prefix}{k}"
         if isinstance(v, Mapping):
             flat.update(flatten(v, key + "/"))
-        elif dataclasses.is_dataclass(v) and not isinstance(v, type):
-            flat.update(flatten(dataclasses.asdict(v), key + "/"))
+        elif hasattr(v, "__dataclass_fields__") and not isinstance(v, type):
+            fields = {name: getattr(v, name) for name in _field_names(type(v))}
+            flat.update(flatten(fields, key + "/"))
         else:
             leaf = _leaf(key, v)
             if leaf is not None:
                 flat[key] = leaf
     return flat
+
+
+_MISSING = object()
 
 
 def _blank(template: Any) -> Any:
@@ -172,10 +191,13 @@ class EpisodeRecord:
         for step in self.infos:
             for k, v in step.items():
                 templates.setdefault(k, v)
-        cols = {
-            k: _column([step.get(k, _blank(t)) for step in self.infos])
-            for k, t in templates.items()
-        }
+        cols = {}
+        for k, template in templates.items():
+            values = [step.get(k, _MISSING) for step in self.infos]
+            if any(v is _MISSING for v in values):
+                blank = _blank(template)
+                values = [blank if v is _MISSING else v for v in values]
+            cols[k] = _column(values)
         return _nest(cols)
 
     def buffer(self, episode_id: int, seed: int | None) -> Any:
