@@ -55,6 +55,8 @@ __all__ = [
 
 #: Version of the step layout above (``metadata["dexgrip"]["layout"]``).
 LAYOUT_VERSION = 1
+#: Actions buffered in memory before they are written (Minari rewrites its metadata per write).
+WRITE_BATCH_STEPS = 2000
 _MINARI_HINT = 'pip install "dexgrip[dataset]"'
 
 
@@ -300,10 +302,16 @@ def write_dataset(
                 "dexgrip": jsonable(dict(metadata)),
             }
         )
-        episode_meta = []
+        episode_meta, batch, batch_steps = [], [], 0
         for i, (record, seed, meta) in enumerate(episodes):
-            storage.update_episodes([record.buffer(i, seed)])
+            batch.append(record.buffer(i, seed))
+            batch_steps += len(record)
             episode_meta.append(flatten(meta))
+            if batch_steps >= WRITE_BATCH_STEPS:  # one file update per batch, not per episode
+                storage.update_episodes(batch)
+                batch, batch_steps = [], 0
+        if batch:
+            storage.update_episodes(batch)
         storage.update_episode_metadata(episode_meta)
         if final.exists():
             shutil.rmtree(final)
