@@ -27,7 +27,8 @@ def _skill_agent(path: Path) -> Path:
     from dexgrip.envs import SkillEnv
 
     env = SkillEnv("rotate_left")
-    agent = QLearning(env.observation_space, env.action_space, alpha=0.1, gamma=0.9, epsilon=0.1)
+    space = env.observation_space
+    agent = QLearning(space, env.action_space, alpha=0.1, gamma=0.9, epsilon=0.1, seed=0)
     env.close()
     agent.save(path)
     return path
@@ -57,7 +58,7 @@ def test_records_a_gait_a_skill_agent_and_a_high_level_agent(
     task = minari.load_dataset("dexgrip/orient/agent-v0")
     policy = learned.storage.metadata["dexgrip"]["policy"]
     assert policy == {"name": "agent", "agent": str(agent), "observation": "measured"}
-    assert len(learned[0]) == 5 and np.isin(learned[0].actions, np.arange(49)).all()
+    assert learned.total_steps == 5 and np.isin(learned[0].actions, np.arange(49)).all()
     assert len(gait[0]) == 12 and task.total_steps == 2
     assert task.storage.metadata["dexgrip"]["env_kwargs"]["options"] == str(options)
     assert np.isin(task[0].actions, np.arange(8)).all()
