@@ -46,8 +46,8 @@ def qualification_table(report: Path) -> list[str]:
     data = json.loads(report.read_text())
     rows = [
         "| skill | tasks | runs learned / gait | drops in them learned / gait | success learned / "
-        "gait | median low-level learned / gait | paired difference | p (drops, actions, "
-        "success) | kept | reason |",
+        "gait | median low-level learned / gait | paired difference | p learned worse (drops, "
+        "actions, success) | kept | reason |",
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for skill, reason in data.get("screened_out", {}).items():
