@@ -102,3 +102,28 @@ def test_reward_per_step_blocks_hand_values() -> None:
         reward_per_step_blocks(returns, lengths, 0)
     with pytest.raises(ValueError, match="shape"):
         reward_per_step_blocks(returns, lengths[:3])
+
+
+def test_evaluate_restarts_a_stateful_policy_at_every_episode() -> None:
+    """A gait counts its steps: each evaluation episode must play it from its first action."""
+    from dexgrip.envs.scripted import HandCodedSkill
+    from dexgrip.envs.skill_env import SkillEnv
+
+    env = SkillEnv("rotate_right")
+    gait = HandCodedSkill("rotate_right")
+    first = gait.script.action(0)
+    seen: list[int] = []
+
+    class Recording:
+        def reset(self) -> None:
+            gait.reset()
+
+        def act(self, obs: object, greedy: bool = True) -> int:
+            action = gait.act(obs)
+            seen.append(action)
+            return action
+
+    res = evaluate(env, Recording(), 3, seed=0, max_steps=5)  # 5 actions: not a whole cycle
+    env.close()
+    assert list(res.lengths) == [5, 5, 5]
+    assert seen[0::5] == [first] * 3  # each episode starts the gait afresh

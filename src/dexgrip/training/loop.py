@@ -70,10 +70,13 @@ def run_episode(
     """One episode; returns ``(return, length, terminated)``.
 
     With ``learn`` the agent's ``start``/``step`` hooks run (behaviour policy, updates); without
-    it only ``act(obs, greedy=True)``. ``max_steps`` truncates the episode (the agent sees
-    ``truncated=True``), for envs without a time limit.
+    it only ``act(obs, greedy=True)``, after the policy's ``reset()`` if it has one (a gait
+    counts its steps from each episode's start). ``max_steps`` truncates the episode (the agent
+    sees ``truncated=True``), for envs without a time limit.
     """
     obs, _ = env.reset(seed=seed)
+    if not learn and callable(getattr(agent, "reset", None)):
+        agent.reset()
     total = 0.0
     steps = 0
     action = agent.start(obs) if learn else agent.act(obs, greedy=True)
