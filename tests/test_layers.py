@@ -18,6 +18,12 @@ FORBIDDEN = {
     "experiments": ("cli",),
 }
 
+#: Modules with narrower rules than their layer's: the packages each must not import.
+NARROWER = {
+    "training/run_folder.py": ("dexgrip.hierarchy",),
+    "training/datasets.py": ("dexgrip.hierarchy",),
+}
+
 
 def _imports(path: Path) -> set[str]:
     names: set[str] = set()
@@ -39,6 +45,12 @@ def test_a_module_imports_no_layer_above_its_own(module: str) -> None:
     above = tuple(f"dexgrip.{name}" for name in FORBIDDEN[module.split("/")[0]])
     bad = sorted(n for n in _imports(SRC / module) if n.startswith(above))
     assert not bad, f"{module} imports {bad}, a layer above its own"
+
+
+@pytest.mark.parametrize("module", sorted(NARROWER))
+def test_narrower_rules(module: str) -> None:
+    bad = sorted(n for n in _imports(SRC / module) if n.startswith(NARROWER[module]))
+    assert not bad, f"{module} imports {bad}"
 
 
 def test_every_layer_has_modules() -> None:

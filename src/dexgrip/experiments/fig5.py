@@ -34,10 +34,9 @@ from dexgrip.experiments.band_report import write_report
 from dexgrip.experiments.seeded import (
     CURVE_COLUMNS,
     VARIANTS,
-    curve_rows,
     parse_seeds,
     parse_variants,
-    run_jobs,
+    seeded_curve_rows,
     write_curves,
 )
 from dexgrip.training.loop import train
@@ -179,18 +178,18 @@ def run_fig5(
         seeds, max_steps = tuple(seeds)[:2], min(max_steps, 10)
         block, demo_episodes = min(block, max(episodes, 1)), min(demo_episodes, 3)
     check_budget(episodes, block, seeds, variants)
-    jobs = [
-        (spec, variant, int(seed), episodes, max_steps, demo_episodes)
-        for variant in variants
-        for spec in specs
-        for seed in seeds
-    ]
-    results = run_jobs(
-        run_tabular, jobs, workers=workers, label="fig5", progress=progress, cost=_cost
+    rows = seeded_curve_rows(
+        run_tabular,
+        specs,
+        variants,
+        seeds,
+        (episodes, max_steps, demo_episodes),
+        block,
+        workers=workers,
+        label="fig5",
+        progress=progress,
+        cost=_cost,
     )
-    rows = []
-    for (spec, variant, seed, *_), res in zip(jobs, results, strict=True):
-        rows += curve_rows(spec.columns(), variant, seed, res, block)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     csv_path = write_curves(out / "fig5.csv", CSV_COLUMNS, rows)

@@ -51,10 +51,9 @@ from dexgrip.experiments.fig5 import (
 from dexgrip.experiments.seeded import (
     CURVE_COLUMNS,
     VARIANTS,
-    curve_rows,
     parse_seeds,
     parse_variants,
-    run_jobs,
+    seeded_curve_rows,
     write_curves,
 )
 from dexgrip.experiments.warm_start import (
@@ -248,18 +247,18 @@ def run_fig6(
         refit = max(1, episodes // 3)
         specs = tuple(replace(s, refit_every=refit) if s.algorithm == "LSPI" else s for s in specs)
     check_budget(episodes, block, seeds, variants)
-    jobs = [
-        (spec, variant, int(seed), episodes, max_steps, demo_episodes)
-        for variant in variants
-        for spec in specs
-        for seed in seeds
-    ]
-    results = run_jobs(
-        run_agent, jobs, workers=workers, label="fig6", progress=progress, cost=_cost
+    rows = seeded_curve_rows(
+        run_agent,
+        specs,
+        variants,
+        seeds,
+        (episodes, max_steps, demo_episodes),
+        block,
+        workers=workers,
+        label="fig6",
+        progress=progress,
+        cost=_cost,
     )
-    rows = []
-    for (spec, variant, seed, *_), res in zip(jobs, results, strict=True):
-        rows += curve_rows(spec.columns(), variant, seed, res, block)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     csv_path = write_curves(out / "fig6.csv", CSV_COLUMNS, rows)

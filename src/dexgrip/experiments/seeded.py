@@ -37,6 +37,7 @@ __all__ = [
     "parse_variants",
     "read_curves",
     "run_jobs",
+    "seeded_curve_rows",
     "write_curves",
 ]
 
@@ -120,6 +121,34 @@ def run_jobs(
                 results[futures[fut]] = fut.result()
                 _report(progress, label, done, len(jobs), t0)
     return [results[k] for k in range(len(jobs))]
+
+
+def seeded_curve_rows(
+    fn: Callable[..., dict[str, Any]],
+    specs: Sequence[Any],
+    variants: Sequence[str],
+    seeds: Sequence[int],
+    job_args: tuple[Any, ...],
+    block: int,
+    *,
+    workers: int,
+    label: str,
+    progress: bool,
+    cost: Callable[[tuple[Any, ...]], float] | None = None,
+) -> list[dict[str, Any]]:
+    """CSV rows of every ``fn(spec, variant, seed, *job_args)`` (each agent spec, variant and
+    seed one job of :func:`run_jobs`), in that order."""
+    jobs = [
+        (spec, variant, int(seed), *job_args)
+        for variant in variants
+        for spec in specs
+        for seed in seeds
+    ]
+    results = run_jobs(fn, jobs, workers=workers, label=label, progress=progress, cost=cost)
+    rows = []
+    for (spec, variant, seed, *_), res in zip(jobs, results, strict=True):
+        rows += curve_rows(spec.columns(), variant, seed, res, block)
+    return rows
 
 
 def _report(progress: bool, label: str, done: int, total: int, t0: float) -> None:
