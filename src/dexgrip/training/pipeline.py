@@ -421,8 +421,8 @@ def freeze_options(folder: RunFolder, cfg: PipelineConfig) -> Any:
 
 
 def _qualified(folder: RunFolder, opts: Any, cfg: PipelineConfig) -> Any:
-    """Keep each learned skill only where it is not worse than its gait in the task
-    (:func:`dexgrip.training.qualify.qualify_options`); the report goes to
+    """Keep each learned skill only where it is better than its gait on one measure in the
+    task and worse on none (:func:`dexgrip.training.qualify.qualify_options`); the report goes to
     ``options/qualification.json``.
 
     A skill whose own greedy evaluation dropped the ball in more than
