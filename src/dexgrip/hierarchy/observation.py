@@ -15,16 +15,15 @@ From the IR height and the IMU's Euler angles (through the rotation matrix of eq
   hemisphere: ``q1_low`` (target below the equator) and ``q1_high``. The paper has the four
   quadrants only; without the split, turning a target up from far below looks like a
   self-loop (it stays in its quadrant for longer than an option runs), and learning
-  preferred detours (measured: 85% success after 100 episodes instead of 100%).
+  prefers detours.
 
 The quadrants can have hysteresis too (``quadrant_margin``, default 0 = off): the target
 then leaves its quadrant only once its azimuth is ``quadrant_margin`` degrees past the
 diagonal boundary. Near a diagonal the tilt that turns the target up changes after every
-cycle without it, and the first cycle of a tilt gait after another skill turns the ball by
--3.5 to 3.8 deg against ~15.6 deg for the following ones, so every switch between an x and a y
-tilt wastes a cycle. 10 deg saves the hand-coded high level 2 low-level actions (median over
-200 starts) but not the learned one (12 seeds: median 63.25 against 63.5, fewer seeds finding
-the rule policy), so it is not the default (docs/results.md).
+cycle without it. A switch between an x and a y tilt can waste a cycle: the first cycle of a
+tilt after another one may turn the ball little (``docs/skills.md``, "Spin-up"). The
+margin helps the hand-coded high level but not the learned one, so it is off by default
+(``docs/log/2026-12-13-design-measurements.md``).
 
 State index = ``height * 11 + orientation``: 33 states. The on-top and heading-ok states have
 hysteresis (a Schmitt trigger): they are entered only ``margin`` degrees inside the goal's

@@ -26,10 +26,9 @@ Why the twists wait for the target to be on top: started in a quadrant state a t
 the target into the next quadrant within a cycle or two, which the 33-state high level cannot
 tell from progress; a learned high level then settled on twists in quadrant states and, where
 a twist and a tilt lead into each other's states, looped between them until the episode's
-limit (measured: 91.5% and 94.5% success on two seeds of twelve). With ``"top"`` every one of
-24 seeds succeeded in all of its 200 evaluations, and each quadrant state has 5 options to
-try instead of 7 (``docs/results.md``). ``twist_initiation="held"`` (``[option]
-twist_initiation``) lets the twists start in any held state again.
+limit. With ``"top"`` each quadrant state has 5 options to try instead of 7
+(``docs/log/2026-12-13-design-measurements.md``). ``twist_initiation="held"`` (``[option]
+twist_initiation``) lets the twists start in any held state.
 
 High-level learning never changes an option: options only call ``act(obs, greedy=True)``, which
 never learns, and an :class:`OptionSet` loaded from a folder checks each agent file against
@@ -247,10 +246,10 @@ _TERMINATION_KEYS = tuple(
 
 #: Settings of an option around a learned skill unless told otherwise
 #: (``dexgrip.training.pipeline.learned_option``): it hands over at a high-level state change
-#: and steps its fingers back to the grasp levels first. Measured: waiting for the policy to
-#: come back to them by itself (``stop_at_home``) let the default run's learned lift pause off
-#: them to ``max_steps``, and the gaits after it then failed 6 of 400 rule-policy tasks
-#: (``docs/results.md``, "Options hand over at the grasp levels").
+#: and steps its fingers back to the grasp levels first. Waiting for the policy to come back
+#: to them by itself (``stop_at_home``) can leave a learned lift pausing off them until
+#: ``max_steps``, and the gaits after it then fail
+#: (``docs/log/2026-12-13-design-measurements.md``).
 LEARNED_DEFAULTS: dict[str, Any] = {"home_at_end": True}
 #: ... except ``lower``, whose job is to leave the grasp: a state change on the way down (high
 #: to medium) must not end it and grip again, so it keeps waiting for the grasp levels.

@@ -11,24 +11,15 @@ heading lies in it too (0 or 180 deg; the goal must map onto itself):
   ``rotate_right`` and ``rotate_left``; ``lift``, ``lower`` and the y tilts map to themselves.
 
 The y-z plane is no mirror of the seat, so other headings (90 deg among them) have none.
-Measured on the default model: every hand-coded gait, started from mirrored ball
-orientations, ends in the mirrored high-level state, to 1e-8 deg
-(``tests/hierarchy/test_symmetry.py``). The y-z mirror at heading 90 is not: after random
-tilts from the seat or from a grasp, 3 of 54 states did not map and elevations differed by up
-to 60 deg.
+Every hand-coded gait, started from mirrored ball orientations, ends in the mirrored
+high-level state (``tests/hierarchy/test_symmetry.py``).
 
 The mirror needs every option to be a hand-coded gait. A learned table maps finger levels to
 actions with no regard for the mirror: it plays the same actions whatever the ball's
 orientation, and where those are not their own mirror images (a lateral move) the two sides
-diverge. Measured with the learned ``lift`` of a default run: in 20 trials from mirrored
-orientations (lift, then three tilts) it played only the gait's symmetric moves and the states
-mirrored to 2e-7 deg; but in 1.5% of the starts it strayed off the grasp levels with lateral
-moves (for up to 40 steps, before ``Option.home_at_end``), and the high level trained on it
-without the mirror saw ``rotate_right`` from ``top_ccw`` reach the goal in 9 of 23 tries
-against 34 of 49 for ``rotate_left`` from ``top_cw`` (hand-coded options: 61% and 64%, 24
-seeds). A high level that mirrored its samples over the options of a ``--quick`` run (learned
-``lift``) failed every training episode from 12 to 21. A sampled check cannot rule such rare
-strays out, so an option set with any learned option has no symmetry here.
+diverge. Such strays can be rare, and a sampled check cannot rule them out, so an option set
+with any learned option has no symmetry here. The measurements behind this rule are in
+``docs/log/2026-12-13-design-measurements.md``.
 
 :class:`~dexgrip.agents.smdp.SMDPDynaQ` uses it to count each transition also as a sample of
 its mirror image (``[orient] symmetry``, ``docs/results.md``).
