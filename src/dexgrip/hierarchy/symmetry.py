@@ -22,7 +22,7 @@ with any learned option has no symmetry here. The measurements behind this rule 
 ``docs/log/2026-12-13-design-measurements.md``.
 
 :class:`~dexgrip.agents.smdp.SMDPDynaQ` uses it to count each transition also as a sample of
-its mirror image (``[orient] symmetry``, ``docs/results.md``).
+its mirror image (``[orient] symmetry``, ``docs/cli.md``).
 """
 
 from __future__ import annotations
