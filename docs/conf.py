@@ -7,6 +7,7 @@ each package recursively, so a new module appears without editing a page.
 
 from __future__ import annotations
 
+import importlib
 import os
 import sys
 from pathlib import Path
@@ -20,7 +21,7 @@ import dexgrip  # noqa: E402
 
 project = "dexgrip"
 author = "dexgrip developers"
-copyright = "dexgrip developers"  # noqa: A001
+copyright = "dexgrip developers"
 release = dexgrip.__version__
 version = release
 
@@ -51,9 +52,6 @@ autodoc_default_options = {
     "ignore-module-all": True,
 }
 autodoc_member_order = "bysource"
-# Methods that override Gymnasium's (step, reset, render) keep Gymnasium's text out of our
-# reference: Gymnasium documents them, and its docstrings are not written for our parser.
-autodoc_inherit_docstrings = False
 autodoc_typehints = "description"
 autodoc_class_signature = "separated"
 napoleon_google_docstring = True
@@ -67,3 +65,39 @@ myst_heading_anchors = 3
 html_theme = "alabaster"
 html_title = f"dexgrip {release}"
 html_theme_options = {"description": "Hierarchical RL on the FESTO four-finger gripper"}
+
+
+def _defining_class(name: str) -> type | None:
+    """The class of the member ``name`` (``package.module.Class.member``), if it is one."""
+    parts = name.split(".")
+    for split in range(len(parts) - 1, 0, -1):
+        try:
+            owner = importlib.import_module(".".join(parts[:split]))
+        except ImportError:
+            continue
+        for part in parts[split:-1]:
+            owner = getattr(owner, part, None)
+        return owner if isinstance(owner, type) else None
+    return None
+
+
+def _drop_foreign_docstrings(app, what, name, obj, options, lines) -> None:
+    """Keep docstrings inherited from outside dexgrip (Gymnasium's ``Env.step``) out.
+
+    A method without its own docstring inherits its base's: from a dexgrip base class that is
+    what we want; Gymnasium's docstrings are Gymnasium's reference, not written for this
+    parser, and would only repeat it.
+    """
+    if what not in ("method", "property", "attribute") or getattr(obj, "__doc__", None):
+        return
+    cls = _defining_class(name)
+    member = name.rsplit(".", 1)[-1]
+    for base in cls.__mro__[1:] if cls else ():
+        if member in vars(base):
+            if not base.__module__.startswith("dexgrip"):
+                lines.clear()
+            return
+
+
+def setup(app) -> None:
+    app.connect("autodoc-process-docstring", _drop_foreign_docstrings)

@@ -35,7 +35,7 @@ _ABBREVIATIONS = re.compile(
 
 
 def sentences(paragraph: str) -> list[str]:
-    """The sentences of one paragraph (a stop after "e.g.", "Fig." or an initial does not end one)."""
+    """The sentences of one paragraph (a stop after "e.g.", "Fig." or an initial ends none)."""
     pieces: list[str] = []
     for piece in _SENTENCE_END.split(paragraph):
         if pieces and _ABBREVIATIONS.search(pieces[-1]):
@@ -93,6 +93,10 @@ def _paragraphs(text: str) -> list[tuple[int, str]]:
     return blocks
 
 
+def _name(path: Path) -> str:
+    return str(path.relative_to(ROOT)) if path.is_relative_to(ROOT) else str(path)
+
+
 def _words(sentence: str) -> int:
     sentence = _LINK.sub(lambda m: m.group("text"), sentence)
     sentence = _URL.sub("URL", sentence)
@@ -108,8 +112,7 @@ def long_sentences(path: Path) -> list[str]:
         for sentence in sentences(paragraph):
             count = _words(sentence)
             if count > MAX_WORDS:
-                name = path.relative_to(ROOT)
-                found.append(f"{name}:{number}: {count} words: {sentence[:80]}...")
+                found.append(f"{_name(path)}:{number}: {count} words: {sentence[:80]}...")
     return found
 
 
@@ -125,7 +128,7 @@ def broken_links(path: Path) -> list[str]:
                 continue  # a URL, or an anchor on the same page
             relative = unquote(target.split("#", 1)[0])
             if not (path.parent / relative).exists():
-                found.append(f"{path.relative_to(ROOT)}:{number}: {target}")
+                found.append(f"{_name(path)}:{number}: {target}")
     return found
 
 
@@ -135,8 +138,22 @@ def test_the_checks_see_what_they_should() -> None:
     text = "\n".join(["# Title", "", ok, "", "```", long, "```", "", "| " + long + " |", ""])
     assert [_words(s) for _, p in _paragraphs(text) for s in sentences(p)] == [MAX_WORDS, MAX_WORDS]
     assert [_words(s) for _, p in _paragraphs(long) for s in sentences(p)] == [MAX_WORDS + 1]
-    assert sentences("As in Fig. 5, e.g. here. Next one.") == ["As in Fig. 5, e.g. here.", "Next one."]
+    assert sentences("As in Fig. 5, e.g. here. Next one.") == [
+        "As in Fig. 5, e.g. here.",
+        "Next one.",
+    ]
     assert _words("see [the page](https://example.org/a/b/c/d) and `a b c d e`") == 5
+
+
+def test_the_link_check_finds_a_missing_file(tmp_path: Path) -> None:
+    (tmp_path / "there.md").write_text("# There\n", encoding="utf-8")
+    page = tmp_path / "page.md"
+    page.write_text(
+        "[ok](there.md#a) [gone](gone.md) ![img](img/x.png) [web](https://x.org/y.md)\n"
+        "`[in code](nowhere.md)` [anchor](#here)\n\n```\n[fenced](nowhere.md)\n```\n",
+        encoding="utf-8",
+    )
+    assert [line.split(": ", 1)[1] for line in broken_links(page)] == ["gone.md", "img/x.png"]
 
 
 @pytest.mark.parametrize("path", REFERENCE_PAGES, ids=lambda p: str(p.relative_to(ROOT)))
