@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import importlib
 import os
+import re
 import sys
 from pathlib import Path
 
@@ -52,6 +53,8 @@ autodoc_default_options = {
     "ignore-module-all": True,
 }
 autodoc_member_order = "bysource"
+# `name` in a docstring (Markdown's inline code, as the env docstrings write it) is code.
+default_role = "code"
 autodoc_typehints = "description"
 autodoc_class_signature = "separated"
 napoleon_google_docstring = True
@@ -99,5 +102,52 @@ def _drop_foreign_docstrings(app, what, name, obj, options, lines) -> None:
             return
 
 
+_MD_HEADING = re.compile(r"^(#{2,4}) (.+?)\s*$")
+_MD_RULE = re.compile(r"^\|(\s*:?-{3,}:?\s*\|)+$")
+
+
+def _cells(row: str) -> list[str]:
+    return [cell.strip() for cell in row.strip().strip("|").split("|")]
+
+
+def _markdown_to_rst(app, what, name, obj, options, lines) -> None:
+    """Render the Markdown parts of a docstring (Gymnasium-style sections, pipe tables).
+
+    The env docstrings follow Gymnasium's: ``## Action Space`` headings and Markdown tables.
+    Headings become rubrics and tables become ``list-table`` directives; the rest of a
+    docstring is reStructuredText already.
+    """
+    out: list[str] = []
+    i = 0
+    while i < len(lines):
+        line = lines[i]
+        heading = _MD_HEADING.match(line)
+        if heading:
+            out += [f".. rubric:: {heading.group(2)}", ""]
+            i += 1
+            continue
+        if (
+            line.lstrip().startswith("|")
+            and i + 1 < len(lines)
+            and _MD_RULE.match(lines[i + 1].strip())
+        ):
+            indent = line[: len(line) - len(line.lstrip())]
+            rows = [_cells(line)]
+            i += 2
+            while i < len(lines) and lines[i].lstrip().startswith("|"):
+                rows.append(_cells(lines[i]))
+                i += 1
+            out += [f"{indent}.. list-table::", f"{indent}   :header-rows: 1", ""]
+            for row in rows:
+                for k, cell in enumerate(row):
+                    out.append(f"{indent}   {'* -' if k == 0 else '  -'} {cell or '..'}")
+            out.append("")
+            continue
+        out.append(line)
+        i += 1
+    lines[:] = out
+
+
 def setup(app) -> None:
     app.connect("autodoc-process-docstring", _drop_foreign_docstrings)
+    app.connect("autodoc-process-docstring", _markdown_to_rst)
