@@ -3,7 +3,7 @@
     python benchmarks/bench_skill_training.py [--skill rotate_right] [--max-actions 20000]
         [--observation measured]
 
-Trains ``--skill`` with :func:`dexgrip.training.skills.default_config` (hand-coded initial
+Trains ``--skill`` with :func:`dexgrip.training.skill_config.default_config` (hand-coded initial
 policy, varied starts, ``--max-actions`` online training actions) and reports:
 
 1. bytes of the Q table (``agent.memory_bytes()``, target < 50 MB) and visited states,
@@ -22,7 +22,9 @@ import time
 import numpy as np
 
 from dexgrip.envs.skill_env import SkillEnv
-from dexgrip.training.skills import OBSERVATIONS, default_config, train_skill
+from dexgrip.envs.observations import AGENT_VIEWS
+from dexgrip.training.skill_config import default_config
+from dexgrip.training.skill_trainer import train_skill
 
 
 def env_steps_per_s(skill: str, steps: int = 500) -> float:
@@ -41,7 +43,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--skill", default="rotate_right", help="skill to train")
     parser.add_argument("--max-actions", type=int, default=20000, help="online actions")
-    parser.add_argument("--observation", choices=OBSERVATIONS, default=None, help="agent's view")
+    parser.add_argument("--observation", choices=AGENT_VIEWS, default=None, help="agent's view")
     parser.add_argument("--seed", type=int, default=0, help="training seed")
     args = parser.parse_args()
     over: dict = {"max_actions": args.max_actions, "seed": args.seed}

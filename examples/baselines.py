@@ -19,7 +19,7 @@ Each learned agent gets ``--actions`` environment actions (low-level actions of 
 episodes; the actions that prepare chained and task starts are not counted, as in
 ``SkillResult.env_steps``; ``tabular_ours`` spends up to ``demo_episodes * max_steps`` of them
 on its demonstrations). Every policy is then evaluated greedily with
-``dexgrip.training.skills.evaluate_skill`` from the starts of ``evaluation_starts(default_config)``
+``dexgrip.training.skill_eval.evaluate_skill`` from the starts of ``evaluation_starts(default_config)``
 on ``--eval-episodes`` episodes from ``--eval-seed``. Writes ``baselines.csv`` and
 ``baselines.json`` (one row per skill x agent x seed) and ``baselines.md`` (a Markdown table,
 means over the seeds) to ``--out``; rows already there from a
@@ -91,7 +91,7 @@ class SB3Policy:
 
 def paper_config(skill: str, seed: int) -> Any:
     """The paper's tabular agent (``dexgrip.experiments.fig5``'s Q-learning curve)."""
-    from dexgrip.training.skills import SkillTrainingConfig
+    from dexgrip.training.skill_config import SkillTrainingConfig
 
     return SkillTrainingConfig(
         algorithm="QLearning",
@@ -112,7 +112,7 @@ def train_tabular(skill: str, config: Any, actions: int) -> tuple[Any, int]:
     online budget is ``actions`` less the most the demonstrations can take)."""
     from dataclasses import replace
 
-    from dexgrip.training.skills import train_skill
+    from dexgrip.training.skill_trainer import train_skill
 
     online = max(actions - config.demo_episodes * config.max_steps, 1)
     res = train_skill(skill, replace(config, episodes=10**9, max_actions=online))
@@ -121,7 +121,8 @@ def train_tabular(skill: str, config: Any, actions: int) -> tuple[Any, int]:
 
 def training_env(skill: str, observation: str, env_kwargs: dict[str, Any]) -> Any:
     """The training env of ``tabular_ours`` (starts and shaping of ``default_config``)."""
-    from dexgrip.training.skills import default_config, make_skill_env
+    from dexgrip.training.skill_config import default_config
+    from dexgrip.training.skill_training_env import make_skill_env
 
     c = default_config(skill)
     return make_skill_env(
@@ -167,12 +168,8 @@ def train_sb3(skill: str, agent: str, seed: int, actions: int) -> tuple[Any, dic
 def run_one(skill: str, agent: str, seed: int, args: Args) -> dict[str, Any]:
     """Train (if learned) and evaluate one agent; its row."""
     from dexgrip.envs.scripted import HandCodedSkill
-    from dexgrip.training.skills import (
-        RandomPolicy,
-        default_config,
-        evaluate_skill,
-        evaluation_starts,
-    )
+    from dexgrip.training.skill_config import default_config
+    from dexgrip.training.skill_eval import RandomPolicy, evaluate_skill, evaluation_starts
 
     t0 = time.perf_counter()
     trained = 0

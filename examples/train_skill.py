@@ -37,7 +37,9 @@ def parse(cls: type) -> object:
 
 
 def main() -> None:
-    from dexgrip.training.skills import default_config, evaluate_skill, train_skill
+    from dexgrip.training.skill_config import default_config
+    from dexgrip.training.skill_eval import evaluate_skill
+    from dexgrip.training.skill_trainer import train_skill
 
     args = parse(Args)
     cfg = default_config(

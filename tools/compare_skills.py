@@ -22,7 +22,8 @@ from dexgrip.agents import load_agent
 from dexgrip.constants import SKILLS
 from dexgrip.envs.scripted import HandCodedSkill
 from dexgrip.training.pipeline import EVAL_SEED_OFFSET
-from dexgrip.training.skills import SkillTrainingConfig, evaluate_skill, evaluation_starts
+from dexgrip.training.skill_config import SkillTrainingConfig
+from dexgrip.training.skill_eval import evaluate_skill, evaluation_starts
 
 
 def main() -> None:

@@ -25,9 +25,9 @@ QUANTILES = (0.0, 0.01, 0.5, 0.99, 0.999, 1.0)
 def random_readings(scene: str, episodes: int, steps: int, seed: int, hand_z: float) -> tuple:
     """IR readings (m) under random actions, split into (in the hand, out of the hand)."""
     ir = IR_READINGS[scene]
-    never = {"gamma": 0.005, "bottom_height": 0.001, "max_height": 0.5}
+    never = {"lift_height": 0.005, "bottom_height": 0.001, "max_height": 0.5}
     if ir.lift_sign < 0:
-        never = {"gamma": 0.45, "bottom_height": 0.5, "max_height": 0.0}
+        never = {"lift_height": 0.45, "bottom_height": 0.5, "max_height": 0.0}
     env = SkillEnv("rotate_right", scene=scene, drop_margin=0.0, **never)
     rng = np.random.default_rng(seed)
     inside, outside = [], []

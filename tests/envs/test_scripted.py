@@ -42,7 +42,7 @@ def run(skill: str, steps: int = 100, **reset_options: object) -> list[dict]:
 
 def test_lift_raises_the_ball_above_gamma_and_holds_it() -> None:
     infos = run("lift")
-    gamma = SkillEnv("lift").gamma
+    gamma = SkillEnv("lift").lift_height
     assert infos[0]["height"] < gamma
     assert len(infos) == 101  # no termination: never dropped
     assert all(i["height"] >= gamma for i in infos[12:])

@@ -98,9 +98,9 @@ def test_random_actions_are_healthy(skill: str) -> None:
 
 
 def test_reward_1_values() -> None:
-    env = SkillEnv("rotate_left", epsilon=0.25)
+    env = SkillEnv("rotate_left", step_reward=0.25)
     _, info = env.reset(seed=0)
-    assert info["height"] >= env.gamma  # starts held
+    assert info["height"] >= env.lift_height  # starts held
     _, reward, _, _, info = env.step(48)  # pause
     assert info["reward_terms"]["lifted"] == 0.25
     assert reward == pytest.approx(0.25 + info["angle_change"])
@@ -149,10 +149,10 @@ def test_bad_arguments() -> None:
         SkillEnv("spin")
     with pytest.raises(ValueError, match="unknown obs_mode 'pixels'.*discrete"):
         SkillEnv("lift", obs_mode="pixels")
-    with pytest.raises(ValueError, match="gamma=nan"):
-        SkillEnv("lift", gamma=float("nan"))
-    with pytest.raises(ValueError, match="epsilon"):
-        SkillEnv("lift", epsilon=-1.0)
+    with pytest.raises(ValueError, match="lift_height=nan"):
+        SkillEnv("lift", lift_height=float("nan"))
+    with pytest.raises(ValueError, match="step_reward"):
+        SkillEnv("lift", step_reward=-1.0)
     with pytest.raises(ValueError, match="render_mode"):
         SkillEnv("lift", render_mode="ascii")
     with pytest.raises(ValueError, match="lateral mode"):
@@ -248,9 +248,9 @@ def test_scene_and_threshold_errors() -> None:
 
     with MujocoBackend() as b, pytest.raises(ValueError, match="scene='top_mounted'.*upright"):
         SkillEnv("lift", backend=b, scene="top_mounted")
-    with pytest.raises(ValueError, match="gamma must lie below bottom_height"):
-        SkillEnv("lift", scene="top_mounted", gamma=0.12)  # past the support: reversed
-    with pytest.raises(ValueError, match="gamma must lie above bottom_height"):
-        SkillEnv("lift", gamma=0.07)
+    with pytest.raises(ValueError, match="lift_height must lie below bottom_height"):
+        SkillEnv("lift", scene="top_mounted", lift_height=0.12)  # past the support: reversed
+    with pytest.raises(ValueError, match="lift_height must lie above bottom_height"):
+        SkillEnv("lift", lift_height=0.07)
     with pytest.raises(ValueError, match="drop_margin"):
         SkillEnv("lift", drop_margin=0.01)

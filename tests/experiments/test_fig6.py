@@ -24,7 +24,7 @@ from dexgrip.experiments.warm_start import (
     gait_rollouts,
     seed_linear_from_demonstrations,
 )
-from dexgrip.training.skills import make_skill_env
+from dexgrip.training.skill_training_env import make_skill_env
 
 
 def _rows(path) -> list[dict[str, str]]:

@@ -17,14 +17,11 @@ pytest.importorskip("h5py")
 from dexgrip.training.datasets import DatasetError, open_dataset
 from dexgrip.training.demonstrations import _shaped, dataset_rollouts
 from dexgrip.training.recording import GaitPolicy, RandomActions, record
-from dexgrip.training.skills import (
-    default_config,
-    evaluate_skill,
-    make_agent,
-    make_skill_env,
-    skill_observation,
-    train_skill,
-)
+from dexgrip.envs.observations import agent_observation
+from dexgrip.training.skill_config import default_config
+from dexgrip.training.skill_eval import evaluate_skill
+from dexgrip.training.skill_trainer import make_agent, train_skill
+from dexgrip.training.skill_training_env import make_skill_env
 
 SKILL = "rotate_right"
 
@@ -44,7 +41,7 @@ def _record(dataset_id: str, policy: object, steps: int, seed: int, skill: str =
 
 @pytest.mark.parametrize("policy", ["gait", "random"])
 def test_dataset_steps_get_the_training_envs_shaping_and_view(policy: str) -> None:
-    """The recorded episode, stepped again through the training env (``VariedStarts`` without
+    """The recorded episode, stepped again through the training env (``SkillStarts`` without
     start variation: its reset seed is the recorder's first episode seed), earns the rewards
     and shows the observations the dataset's are turned into."""
     pol = GaitPolicy(SKILL) if policy == "gait" else RandomActions(49, seed=1)
@@ -67,7 +64,7 @@ def test_dataset_steps_get_the_training_envs_shaping_and_view(policy: str) -> No
         np.testing.assert_allclose(shaped, rewards, rtol=0, atol=1e-9)
         levels = ep.infos["levels"]
         for t, view in enumerate(views):
-            mine = skill_observation(ep.observations[t], {"levels": levels[t]}, "both")
+            mine = agent_observation(ep.observations[t], levels[t], "both")
             np.testing.assert_array_equal(mine, view)
         extra = shaped - ep.rewards
         raw = ep.infos["reward_terms"]["progress"][1:]

@@ -9,18 +9,12 @@ import pytest
 
 from dexgrip.agents import ExponentialDecay, QLambda, TabularAgent, load_agent
 from dexgrip.envs.scripted import SCRIPTS, HandCodedSkill
-from dexgrip.training.skills import (
-    RandomPolicy,
-    SkillTrainingConfig,
-    default_config,
-    evaluate_chain,
-    evaluate_skill,
-    make_skill_env,
-    prefer_pause_on_ties,
-    skill_observation,
-    train_skill,
-    train_skills,
-)
+from dexgrip.envs.observations import agent_observation
+from dexgrip.training.demonstrations import prefer_pause_on_ties
+from dexgrip.training.skill_config import SkillTrainingConfig, default_config
+from dexgrip.training.skill_eval import RandomPolicy, evaluate_chain, evaluate_skill
+from dexgrip.training.skill_trainer import train_skill, train_skills
+from dexgrip.training.skill_training_env import make_skill_env
 
 
 # --- configuration ----------------------------------------------------------------------------
@@ -101,7 +95,7 @@ def test_task_starts_hand_over_a_held_ball_in_new_orientations() -> None:
     obs, info = env.reset(seed=5)
     for _ in range(6):
         assert info["start"] == "task"
-        assert env.unwrapped._held and 0.083 <= info["height"] <= env.unwrapped.max_height
+        assert env.unwrapped.ball_held and 0.083 <= info["height"] <= env.unwrapped.max_height
         np.testing.assert_array_equal(obs[12:], info["levels"])  # the levels the options left
         seen.append(np.round(info["ball_euler"], 3))
         obs, info = env.reset()
@@ -166,7 +160,7 @@ def test_observation_modes(mode: str, size: int) -> None:
     assert env.observation_space.contains(obs)
     env.close()
     with pytest.raises(ValueError, match="observation"):
-        skill_observation(obs, info, "pixels")
+        agent_observation(obs, info["levels"], "pixels")
 
 
 def test_drop_penalty_is_a_named_reward_term() -> None:

@@ -224,6 +224,28 @@ class TabularAgent(BaseAgent):
     def memory_bytes(self) -> int:
         return self.table.memory_bytes()
 
+    def q_learning_backup(
+        self, state: int, action: int, reward: float, next_state: int, terminated: bool, alpha: float
+    ) -> None:
+        """One offline one-step Q-learning update (S&B 6.5) of ``Q(state, action)`` with step
+        ``alpha`` towards ``reward + gamma max_b Q(next_state, b)`` (``reward`` if
+        ``terminated``); states are :attr:`indexer` indices. Replays demonstrations."""
+        row = self.table.row(state)
+        q = float(self.table.values(row)[action])
+        nxt = 0.0 if terminated else float(self.table.values(self.table.find(next_state)).max())
+        self.table.add_one(row, action, alpha * (reward + self.gamma * nxt - q))
+
+    def add_bonus(self, action: int, bonus: float) -> int:
+        """Add ``bonus`` to ``Q(s, action)`` in every stored state ``s`` where it still equals
+        ``q_init`` (a tie-break towards ``action`` where nothing was learned for it); returns
+        the number of states changed."""
+        changed = 0
+        for row in range(self.table.n_rows):
+            if self.table.values(row)[action] == np.float32(self.q_init):
+                self.table.add_one(row, action, bonus)
+                changed += 1
+        return changed
+
     def hyperparameters(self) -> dict[str, Any]:
         return {**super().hyperparameters(), "q_init": self.q_init, "table": self.table_kind}
 

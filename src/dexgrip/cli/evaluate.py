@@ -163,7 +163,8 @@ def _evaluate_skill(args: argparse.Namespace) -> dict:
     from dataclasses import replace
 
     from dexgrip.cli._common import load_skill_policy, skill_record
-    from dexgrip.training.skills import default_config, evaluate_skill, evaluation_starts
+    from dexgrip.training.skill_config import default_config
+    from dexgrip.training.skill_eval import evaluate_skill, evaluation_starts
 
     if args.run is not None or args.options is not None:
         raise CliError("--skill evaluates one skill: give --agent FILE (or nothing: hand-coded)")

@@ -267,19 +267,19 @@ def cmd_run(args: argparse.Namespace) -> int:
         option_set, agent, orient, _, _ = load_policy(args.run, args.options, args.agent)
     with open_backend(args) as be:
         if args.skill is not None:
-            from dexgrip.training.skills import skill_observation
+            from dexgrip.envs.observations import agent_observation
 
             env = gym.make("dexgrip/Skill-v0", skill=args.skill, backend=be)
             try:
                 for ep in range(args.episodes):
                     obs, info = env.reset(seed=args.seed + ep)
-                    obs = skill_observation(obs, info, mode)
+                    obs = agent_observation(obs, info["levels"], mode)
                     if hasattr(policy, "reset"):
                         policy.reset()
                     turned, n, info = 0.0, 0, {}
                     for _ in range(args.steps):
                         obs, _, term, trunc, info = env.step(policy.act(obs, greedy=True))
-                        obs = skill_observation(obs, info, mode)
+                        obs = agent_observation(obs, info["levels"], mode)
                         turned += float(info.get("angle_change", 0.0))
                         n += 1
                         if term or trunc:

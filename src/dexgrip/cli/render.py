@@ -111,14 +111,14 @@ def _skill_episode(args: argparse.Namespace, backend: Any) -> str:
     import gymnasium as gym
 
     from dexgrip.cli._common import load_skill_policy
-    from dexgrip.training.skills import skill_observation
+    from dexgrip.envs.observations import agent_observation
 
     policy, mode = load_skill_policy(args.agent, args.skill)
     env = gym.make("dexgrip/Skill-v0", skill=args.skill, backend=backend)
     try:
         opts = {"posture": args.start} if args.start else None
         obs, info = env.reset(seed=args.seed, options=opts)
-        obs = skill_observation(obs, info, mode)
+        obs = agent_observation(obs, info["levels"], mode)
         if hasattr(policy, "reset"):
             policy.reset()
         backend.recording = True
@@ -126,7 +126,7 @@ def _skill_episode(args: argparse.Namespace, backend: Any) -> str:
         turned, steps, info = 0.0, 0, {}
         for _ in range(args.steps):
             obs, _, term, trunc, info = env.step(policy.act(obs, greedy=True))
-            obs = skill_observation(obs, info, mode)
+            obs = agent_observation(obs, info["levels"], mode)
             turned += float(info.get("angle_change", 0.0))
             steps += 1
             if term or trunc:

@@ -188,7 +188,8 @@ def run_trial(trial: dict[str, Any], spec: dict[str, Any], folder: str) -> dict[
     from dexgrip.training.config import resolve
     from dexgrip.training.pipeline import EVAL_SEED_OFFSET, SKILL_COLUMNS, run_pipeline
     from dexgrip.training.run_folder import atomic_write_csv, atomic_write_json
-    from dexgrip.training.skills import evaluate_skill, evaluation_starts, train_skill
+    from dexgrip.training.skill_eval import evaluate_skill, evaluation_starts
+    from dexgrip.training.skill_trainer import train_skill
 
     cfg = resolve(_layer(trial, spec), source="sweep")
     out = Path(folder)

@@ -20,10 +20,17 @@ from dexgrip.backends.sensors import SensorProfile
 from dexgrip.constants import DEFAULT_SCENE, IR_READINGS, N_ACTORS
 from dexgrip.envs.actions import LATERAL_MODES, N_ACTIONS, ActionMapping
 from dexgrip.envs.levels import N_LEVELS, LevelGrid
+from dexgrip.envs.observations import SKILL_ENV_OBS_MODES
 from dexgrip.envs.skills import skill_spec
 from dexgrip.rotations import random_quat, rotation_vector_between
 
-OBS_MODES = ("discrete", "continuous")
+#: Old constructor keywords and their names today (a height and a reward, not RL's gamma and
+#: epsilon).
+RENAMED_KWARGS = {"gamma": "lift_height", "epsilon": "step_reward"}
+#: A warm-up that loses the ball is redrawn this many times, then the episode starts without.
+WARMUP_RETRIES = 10
+#: Metres to millimetres (the progress terms of lift and lower).
+M_TO_MM = 1000.0
 
 
 class SkillEnv(gym.Env[np.ndarray, np.int64]):
@@ -67,13 +74,14 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
     ## Rewards
 
     Reward (1) of the paper, as named terms (all in ``info["reward_terms"]``; their sum is the
-    reward): ``below_gamma`` = -1 while the IR height < ``gamma``; once height >= ``gamma``,
-    ``lifted`` = ``epsilon`` and ``progress`` = delta, the progress in the skill's direction this
+    reward): ``below_gamma`` = -1 while the IR height < ``lift_height`` (the paper's gamma);
+    once height >= ``lift_height``, ``lifted`` = ``step_reward`` (the paper's epsilon) and
+    ``progress`` = delta, the progress in the skill's direction this
     step: degrees turned about the skill's world axis (rotations, from the IMU), millimetres
     gained (lift), millimetres descended without falling (lower; see below).
 
     ``lower`` is the reverse task, so its terms differ: ``progress`` = mm descended this step
-    (any height), ``lifted`` = ``epsilon`` per step while descending at most ``max_descent``,
+    (any height), ``lifted`` = ``step_reward`` per step while descending at most ``max_descent``,
     and ``fall`` = -1 for a step that fell further than ``max_descent``.
 
     ## Starting State
@@ -83,7 +91,7 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
 
     ## Episode End
 
-    Terminates when the ball drops: height falls below ``gamma - drop_margin`` after it was
+    Terminates when the ball drops: height falls below ``lift_height - drop_margin`` after it was
     held (held from the start for all skills but ``lift``; the margin keeps IR noise from
     turning a held ball into a drop), or the IR sensor stops seeing it in the hand (height
     above ``max_height``, e.g. the ball fell off sideways). With ``randomize``, each reset
@@ -99,12 +107,12 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
     | ``skill`` | required | one of ``dexgrip.SKILLS`` |
     | ``backend`` | new ``MujocoBackend()`` | any :class:`~dexgrip.backends.Backend` |
     | ``obs_mode`` | ``"discrete"`` | ``"discrete"`` or ``"continuous"`` |
-    | ``gamma`` | scene's: 0.083 m | IR height above which the ball counts as lifted (seat: 0.075) |
-    | ``epsilon`` | 0.1 | reward per step while lifted |
+    | ``lift_height`` | scene's: 0.083 m | IR height above which the ball counts as lifted (seat: 0.075) |
+    | ``step_reward`` | 0.1 | reward per step while lifted |
     | ``bottom_height`` | scene's: 0.078 m | IR height at or below which the ball is on the seat |
     | ``max_descent`` | 0.010 m | fastest descent per step that ``lower`` counts as controlled |
     | ``max_height`` | scene's: 0.13 m | above this the IR no longer sees the ball in the hand |
-    | ``drop_margin`` | 0.003 m | a held ball is dropped below ``gamma - drop_margin`` |
+    | ``drop_margin`` | 0.003 m | a held ball is dropped below ``lift_height - drop_margin`` |
     | ``scene`` | backend's | whose IR readings apply, and the scene of the env's own backend |
     | ``sensors`` | ``"ideal"`` | sensor profile of the env's own ``MujocoBackend`` |
     | ``randomize`` | None | ``True``, a dict or ``PhysicsRanges``: a new gripper per reset |
@@ -114,16 +122,19 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
     "Height", "above" and "below" here are the IR reading in the scene's lifting direction
     (:data:`dexgrip.constants.IR_READINGS`, whose values are the thresholds' defaults; the
     upright scene's are in the table above). In ``top_mounted`` the sensor looks down at a
-    ball hanging in the grasp: lifting lowers the reading and a drop raises it past ``gamma``.
+    ball hanging in the grasp: lifting lowers the reading and a drop raises it past
+    ``lift_height``.
     There a ball on the support of ``rest`` already reads as in the hand (the sensor cannot
     tell it from a gripped one), so ``lift`` has no meaningful reward on that scene.
 
     ## Version History
 
     * v0: initial version; the drop margin, sensor profiles and randomisation keep its
-      semantics under ideal sensors (a held ball between ``gamma - drop_margin`` and
-      ``gamma`` is no longer a drop). On ``top_mounted`` the thresholds follow that scene's
+      semantics under ideal sensors (a held ball between ``lift_height - drop_margin`` and
+      ``lift_height`` is no longer a drop). On ``top_mounted`` the thresholds follow that scene's
       IR readings (it used the upright scene's and reported a drop on the first step).
+      The keywords ``gamma`` and ``epsilon`` are now ``lift_height`` and ``step_reward``
+      (same meaning; the old names raise a ``TypeError`` naming the new one).
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array", "human"], "render_fps": 5}
@@ -134,8 +145,8 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
         *,
         backend: Backend | None = None,
         obs_mode: str = "discrete",
-        gamma: float | None = None,
-        epsilon: float = 0.1,
+        lift_height: float | None = None,
+        step_reward: float = 0.1,
         bottom_height: float | None = None,
         max_descent: float = 0.010,
         max_height: float | None = None,
@@ -146,11 +157,14 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
         randomize: bool | str | dict[str, Any] | PhysicsRanges | None = None,
         render_mode: str | None = None,
         render_size: tuple[int, int] = (480, 360),
+        **renamed: Any,
     ) -> None:
+        _refuse_renamed(renamed)
         self.spec_ = skill_spec(skill)
         self.skill = skill
-        if obs_mode not in OBS_MODES:
-            raise ValueError(f"unknown obs_mode {obs_mode!r}; choose one of {OBS_MODES}")
+        if obs_mode not in SKILL_ENV_OBS_MODES:
+            modes = SKILL_ENV_OBS_MODES
+            raise ValueError(f"unknown obs_mode {obs_mode!r}; choose one of {modes}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             modes = self.metadata["render_modes"]
             raise ValueError(f"unknown render_mode {render_mode!r}; choose one of {modes}")
@@ -168,8 +182,8 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
             self.scene = _scene_of(backend, scene)
             ir = IR_READINGS[self.scene]
             self.lift_sign = ir.lift_sign
-            self.gamma = ir.gamma if gamma is None else gamma
-            self.epsilon = epsilon
+            self.lift_height = ir.gamma if lift_height is None else lift_height
+            self.step_reward = step_reward
             self.bottom_height = ir.bottom_height if bottom_height is None else bottom_height
             self.max_descent = max_descent
             self.max_height = ir.max_height if max_height is None else max_height
@@ -217,11 +231,11 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
         if quat is None:
             quat = random_quat(self.np_random)
         physics = self._draw_physics()
-        for attempt in range(11):
+        for attempt in range(WARMUP_RETRIES + 1):
             backend_seed = int(self.np_random.integers(2**31 - 1))
             state = self.backend.reset(posture, ball_quat=quat, seed=backend_seed)
             self._begin(state)
-            n = warmup if attempt < 10 else 0
+            n = warmup if attempt < WARMUP_RETRIES else 0
             for _ in range(n):
                 self._apply(int(self.np_random.integers(N_ACTIONS)))
                 state = self.backend.advance()
@@ -243,7 +257,7 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
 
     def _check_thresholds(self) -> None:
         """Finite thresholds, ordered in the scene's lifting direction."""
-        names = ("gamma", "epsilon", "bottom_height", "max_descent", "max_height", "drop_margin")
+        names = ("lift_height", "step_reward", "bottom_height", "max_descent", "max_height", "drop_margin")
         for name in names:
             value = getattr(self, name)
             if isinstance(value, bool) or not (
@@ -251,28 +265,29 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
             ):
                 raise ValueError(f"{name}={value!r} must be a finite number")
             setattr(self, name, float(value))
-        if self.gamma <= 0 or self.bottom_height <= 0 or self.max_height < 0:
+        if self.lift_height <= 0 or self.bottom_height <= 0 or self.max_height < 0:
             raise ValueError(
-                f"IR readings must be >= 0 m with gamma, bottom_height > 0; got gamma="
-                f"{self.gamma}, bottom_height={self.bottom_height}, max_height={self.max_height}"
+                f"IR readings must be >= 0 m with lift_height, bottom_height > 0; got "
+                f"lift_height={self.lift_height}, bottom_height={self.bottom_height}, "
+                f"max_height={self.max_height}"
             )
-        if self.max_descent <= 0 or self.epsilon < 0:
+        if self.max_descent <= 0 or self.step_reward < 0:
             raise ValueError(
-                f"need max_descent > 0 and epsilon >= 0; got max_descent={self.max_descent}, "
-                f"epsilon={self.epsilon}"
+                f"need max_descent > 0 and step_reward >= 0; got max_descent="
+                f"{self.max_descent}, step_reward={self.step_reward}"
             )
         way = "above" if self.lift_sign > 0 else "below"
-        span = self.lift_sign * (self.gamma - self.bottom_height)
-        if not (span > 0 and self.lift_sign * (self.max_height - self.gamma) > 0):
+        span = self.lift_sign * (self.lift_height - self.bottom_height)
+        if not (span > 0 and self.lift_sign * (self.max_height - self.lift_height) > 0):
             raise ValueError(
-                f"on the {self.scene} scene gamma must lie {way} bottom_height and max_height "
-                f"{way} gamma; got bottom_height={self.bottom_height}, gamma={self.gamma}, "
-                f"max_height={self.max_height}"
+                f"on the {self.scene} scene lift_height must lie {way} bottom_height and "
+                f"max_height {way} lift_height; got bottom_height={self.bottom_height}, "
+                f"lift_height={self.lift_height}, max_height={self.max_height}"
             )
         if not 0 <= self.drop_margin < span:
             raise ValueError(
-                f"drop_margin={self.drop_margin} must be in [0, |gamma - bottom_height| = "
-                f"{span:.4f}) m"
+                f"drop_margin={self.drop_margin} must be in [0, |lift_height - bottom_height| "
+                f"= {span:.4f}) m"
             )
 
     def continue_episode(self) -> tuple[np.ndarray, dict[str, Any]]:
@@ -280,7 +295,7 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
 
         The hierarchy runs skills back to back on one gripper this way: the commanded levels
         are taken from the backend's current targets, and the ball counts as held if it is
-        past ``gamma``.
+        past ``lift_height``.
         """
         state = self.backend.read()
         self._begin(state)
@@ -289,20 +304,29 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
     def _begin(self, state: GripperState) -> None:
         self._levels = self.grid.nearest(state.actor_targets)
         self._state = state
-        self._held = self.spec_.kind != "lift" or self._in_hand(state.ball_height)
+        self._held = self.spec_.kind != "lift" or self.ball_in_hand(state.ball_height)
 
     def _lift(self, height: float, reference: float) -> float:
         """How far (m) ``height`` lies past ``reference`` in the lifting direction."""
         return self.lift_sign * (height - reference)
 
-    def _in_hand(self, height: float) -> bool:
-        """The IR height says the ball is lifted and still in the hand."""
-        return self._lift(height, self.gamma) >= 0 and self._lift(self.max_height, height) >= 0
+    def ball_in_hand(self, height: float) -> bool:
+        """Whether the IR height ``height`` (m, e.g. ``info["height"]``) says the ball is
+        lifted (past ``lift_height``) and still seen in the hand (not past ``max_height``)."""
+        return (
+            self._lift(height, self.lift_height) >= 0 and self._lift(self.max_height, height) >= 0
+        )
+
+    @property
+    def ball_held(self) -> bool:
+        """Whether the episode holds the ball now: a later fall below the margin is a drop
+        (true from the start for all skills but ``lift``, which must lift it first)."""
+        return self._held
 
     def _lost_grip(self, height: float) -> bool:
         """The IR height says a held ball has left the hand (back past the margin, or unseen)."""
         return (
-            self._lift(self.gamma, height) > self.drop_margin
+            self._lift(self.lift_height, height) > self.drop_margin
             or self._lift(height, self.max_height) > 0
         )
 
@@ -374,7 +398,7 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
     ) -> tuple[dict[str, float], float, bool, bool]:
         """Reward terms, angle turned about the skill axis (deg), dropped, terminated."""
         height = state.ball_height
-        lifted = self._in_hand(height)
+        lifted = self.ball_in_hand(height)
         angle = 0.0
         if self._axis is not None and _finite(prev.ball_quat) and _finite(state.ball_quat):
             turn = rotation_vector_between(prev.ball_quat, state.ball_quat)
@@ -385,16 +409,16 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
             fell = descent > self.max_descent or not (self._lift(self.max_height, height) >= 0)
             terms = {
                 "fall": -1.0 if fell else 0.0,
-                "lifted": 0.0 if fell else self.epsilon,
-                "progress": 1000.0 * max(descent, 0.0),
+                "lifted": 0.0 if fell else self.step_reward,
+                "progress": M_TO_MM * max(descent, 0.0),
             }
             done = fell or self._on_bottom(height)
             return terms, angle, fell, done
         dropped = self._held and self._lost_grip(height)
         if lifted:
             self._held = True
-            progress = angle if kind == "rotate" else 1000.0 * self._lift(height, prev.ball_height)
-            terms = {"below_gamma": 0.0, "lifted": self.epsilon, "progress": progress}
+            progress = angle if kind == "rotate" else M_TO_MM * self._lift(height, prev.ball_height)
+            terms = {"below_gamma": 0.0, "lifted": self.step_reward, "progress": progress}
         else:
             terms = {"below_gamma": -1.0, "lifted": 0.0, "progress": 0.0}
         return terms, angle, dropped, dropped
@@ -445,6 +469,15 @@ def own_backend(
     from dexgrip.backends.mujoco_backend import MujocoBackend
 
     return MujocoBackend(scene=scene or DEFAULT_SCENE, sensors=sensors)
+
+
+def _refuse_renamed(kwargs: dict[str, Any]) -> None:
+    """A ``TypeError`` for a renamed keyword (naming its new name) or an unknown one."""
+    for name in kwargs:
+        if name in RENAMED_KWARGS:
+            raise TypeError(f"SkillEnv: {name}= is renamed; use {RENAMED_KWARGS[name]}=")
+    if kwargs:
+        raise TypeError(f"SkillEnv got unexpected keyword arguments {sorted(kwargs)}")
 
 
 def _scene_of(backend: Backend, scene: str | None) -> str:

@@ -65,6 +65,10 @@ SKILL_SPECS: dict[str, SkillSpec] = {
 }
 
 
+#: The six rotation skills, in the paper's order.
+ROTATIONS: tuple[str, ...] = tuple(s for s in SKILLS if SKILL_SPECS[s].kind == "rotate")
+
+
 def skill_spec(name: str) -> SkillSpec:
     """The spec of a skill; ``ValueError`` listing the valid names otherwise."""
     try:

@@ -9,7 +9,7 @@ variant (:mod:`dexgrip.experiments.seeded`):
 
 - ``scratch``: an empty table (the paper's setting);
 - ``warm``: the table first seeded from :data:`DEMO_EPISODES` rollouts of the hand-coded gait
-  (:func:`dexgrip.training.skills.seed_from_demonstrations`, the skill trainer's demonstration
+  (:func:`dexgrip.training.demonstrations.seed_from_demonstrations`, the skill trainer's demonstration
   seeding); these rollouts come before the budget and are not on the curve.
 
 A seed fixes the agent's and the env's random streams; both variants of a seed see the same
@@ -40,7 +40,8 @@ from dexgrip.experiments.seeded import (
     write_curves,
 )
 from dexgrip.training.loop import train
-from dexgrip.training.skills import make_skill_env, seed_from_demonstrations
+from dexgrip.training.demonstrations import seed_from_demonstrations
+from dexgrip.training.skill_training_env import make_skill_env
 
 __all__ = [
     "CSV_COLUMNS",

@@ -62,7 +62,8 @@ from dexgrip.experiments.warm_start import (
     seed_linear_from_demonstrations,
 )
 from dexgrip.training.loop import evaluate, train
-from dexgrip.training.skills import RandomPolicy, make_skill_env
+from dexgrip.training.skill_eval import RandomPolicy
+from dexgrip.training.skill_training_env import make_skill_env
 
 __all__ = [
     "CSV_COLUMNS",

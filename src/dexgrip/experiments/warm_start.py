@@ -1,7 +1,7 @@
 """Warm starts of the continuous-state agents of Fig. 6 from the hand-coded gait.
 
 The tabular agents are seeded by the skill trainer's
-:func:`dexgrip.training.skills.seed_from_demonstrations`. Its counterparts for the agents
+:func:`dexgrip.training.demonstrations.seed_from_demonstrations`. Its counterparts for the agents
 over features, with the same rollouts and the same update rule:
 
 - :func:`gait_rollouts`: ``episodes`` rollouts of

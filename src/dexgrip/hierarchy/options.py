@@ -56,6 +56,7 @@ from dexgrip.agents.base import BaseAgent
 from dexgrip.constants import ACTOR_KINDS, N_ACTORS, SKILLS
 from dexgrip.envs.actions import N_ACTIONS
 from dexgrip.envs.levels import N_LEVELS
+from dexgrip.envs.observations import OPTION_VIEWS, agent_observation
 from dexgrip.envs.scripted import HandCodedSkill
 
 MANIFEST = "manifest.json"
@@ -64,7 +65,6 @@ INITIATION_SETS = ("down", "held", "top", "any")
 TWIST_SKILLS = ("rotate_right", "rotate_left")
 #: The initiation sets ``twist_initiation`` may give the twists.
 TWIST_INITIATION_SETS = ("top", "held", "any")
-OBSERVATIONS = ("measured", "both")
 #: The most low-level steps an option may take (``max_steps``): 200 s of the gripper at its
 #: 0.2 s control period, where the whole task takes about 60 (the paper).
 MAX_OPTION_STEPS = 1000
@@ -172,10 +172,10 @@ class Option:
             )
         if not self.initiation:
             object.__setattr__(self, "initiation", default_initiation(self.skill))
-        if self.observation not in OBSERVATIONS:
+        if self.observation not in OPTION_VIEWS:
             raise ValueError(
                 f"option {self.skill}: observation={self.observation!r} is not one of "
-                f"{OBSERVATIONS}"
+                f"{OPTION_VIEWS}"
             )
         space = self.policy.observation_space if isinstance(self.policy, BaseAgent) else None
         if space is not None and space != SKILL_OBSERVATION_SPACES[self.observation]:
@@ -218,7 +218,7 @@ class Option:
 
     def policy_observation(self, obs: np.ndarray, levels: np.ndarray) -> np.ndarray:
         """What the frozen policy is fed: measured levels, or measured + commanded."""
-        return obs if self.observation == "measured" else np.concatenate([obs, levels])
+        return agent_observation(obs, levels, self.observation)
 
     def can_start(self, held: bool, on_top: bool = False) -> bool:
         """Whether the option may start with the ball held (True) or down (False), the target

@@ -122,7 +122,7 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
     | ``quadrant_margin`` | 0 deg | hysteresis of the quadrants (past the diagonals) |
     | ``lost_penalty`` | 50 | extra cost of losing the ball |
     | ``still_rate`` | 30 deg/s | a success is declared only while the IMU's rate is below it |
-    | ``skill_kwargs`` | {} | passed to every :class:`SkillEnv` (gamma, max_height, ...) |
+    | ``skill_kwargs`` | {} | passed to every :class:`SkillEnv` (lift_height, max_height, ...) |
     | ``sensors`` | ``"ideal"`` | sensor profile of the env's own ``MujocoBackend`` |
     | ``randomize`` | None | a new gripper drawn at every reset (see ``SkillEnv``) |
 
@@ -181,7 +181,7 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
             home = backend.reset("grasp").actor_targets
         self.home_levels = first.grid.nearest(home)
         self.observer = HighLevelObserver(
-            gamma=first.gamma,
+            gamma=first.lift_height,
             high_height=high_height,
             top_tolerance=top_tolerance,
             heading_tolerance=heading_tolerance,

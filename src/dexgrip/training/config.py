@@ -15,7 +15,7 @@ A config file has three tables; every key is optional (defaults below)::
     episodes = 60
     eval_episodes = 1000
 
-    [skill]                   # dexgrip.training.skills.SkillTrainingConfig, for every skill
+    [skill]                   # dexgrip.training.skill_config.SkillTrainingConfig, for every skill
     max_actions = 20000       # online training actions per skill; 0 = episodes only
     [skill.rotate_right]      # ... and for one skill
     episodes = 2000
@@ -114,7 +114,7 @@ def _orient_keys() -> list[str]:
 
 
 def _skill_keys() -> list[str]:
-    from dexgrip.training.skills import SkillTrainingConfig
+    from dexgrip.training.skill_config import SkillTrainingConfig
 
     return [f.name for f in fields(SkillTrainingConfig) if f.name != "seed"]
 
@@ -169,7 +169,7 @@ class PipelineConfig:
 
     def skill_config(self, skill: str) -> Any:
         """The :class:`SkillTrainingConfig` of ``skill``: tuned default + overrides + seed."""
-        from dexgrip.training.skills import SkillTrainingConfig, default_config
+        from dexgrip.training.skill_config import SkillTrainingConfig, default_config
 
         kw = {**self.skill, **self.per_skill.get(skill, {})}
         data = default_config(skill).to_dict()

@@ -1,14 +1,20 @@
-"""Demonstrations read from a Minari dataset instead of played: the skill trainer's hand-coded
-initial policy from recorded episodes (``dexgrip record`` on the simulator, or episodes
-recorded on the real gripper over CAN in the same layout).
+"""Hand-coded initial policies: demonstrations written into a skill agent's table before it
+learns online, and the pause tie-break after it has learned.
 
-The episodes are those of the skill's own env (``dexgrip/Skill-v0``, discrete observation).
-Their rewards get the training env's shaping, as :class:`~dexgrip.training.skills.VariedStarts`
-gives it online: the grasp bonus (commanded levels back at the ``grasp`` posture's at least 4
-actions after the last return), the rotations' progress clip, the drop penalty; the agent sees
-the training env's observation (measured levels, commanded levels from ``infos["levels"]``, or
-both). The transitions are then replayed backwards as in
-:func:`~dexgrip.training.skills.seed_from_demonstrations`.
+Demonstrations are transitions ``(s, a, r, s', terminated)`` of the skill's training env,
+replayed ``sweeps`` times, each rollout backwards, with one-step Q-learning updates
+(:meth:`~dexgrip.agents.TabularAgent.q_learning_backup`). They come from either
+
+- the hand-coded gait (:mod:`dexgrip.envs.scripted`) played on the training env, from its
+  start distribution and with its rewards (:func:`seed_from_demonstrations`), or
+- a Minari dataset of the skill's own env (``dexgrip/Skill-v0``, discrete observation;
+  ``dexgrip record`` on the simulator, or episodes recorded on the real gripper over CAN in
+  the same layout; :func:`seed_from_dataset`). Their rewards get the training env's shaping
+  (:class:`~dexgrip.envs.shaping.SkillShaping`: grasp bonus, rotations' progress clip, drop
+  penalty) and the agent sees the training env's view (:mod:`dexgrip.envs.observations`).
+
+With ``q_init = 0`` the gait's action becomes greedy wherever it earned a positive return;
+where it led to a drop its value turns negative.
 """
 
 from __future__ import annotations
@@ -17,16 +23,32 @@ import os
 import time
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 
+from dexgrip.agents import TabularAgent
+from dexgrip.envs.actions import N_ACTIONS
+from dexgrip.envs.observations import agent_observation
+from dexgrip.envs.scripted import HandCodedSkill
+from dexgrip.envs.shaping import GRASP_BONUS_GAP
 from dexgrip.training.datasets import DatasetError, open_dataset
 
-__all__ = ["dataset_rollouts", "replay_backwards", "seed_from_dataset"]
+__all__ = [
+    "PAUSE_ACTION",
+    "PAUSE_BONUS",
+    "dataset_rollouts",
+    "prefer_pause_on_ties",
+    "replay_backwards",
+    "seed_from_dataset",
+    "seed_from_demonstrations",
+]
 
 Transition = tuple[Any, int, float, Any, bool]
 SKILL_ENV_ID = "dexgrip/Skill-v0"
-#: Actions after a return to the grasp levels before the grasp bonus is paid again.
-GRASP_BONUS_GAP = 4
+#: The pause action (7, 7): no finger moves.
+PAUSE_ACTION = N_ACTIONS - 1
+#: What :func:`prefer_pause_on_ties` adds to ``Q(s, pause)``: below any learned difference.
+PAUSE_BONUS = 1e-3
 
 
 def _check_source(dataset: Any, skill: str, source: str) -> None:
@@ -75,20 +97,18 @@ def _shaped(env: Any, episode: Any) -> np.ndarray:
 
 
 def dataset_rollouts(
-    dataset: Any, env: Any, agent: Any, skill: str, episodes: int, source: str = "dataset"
+    dataset: Any, env: Any, agent: TabularAgent, skill: str, episodes: int, source: str = "dataset"
 ) -> list[list[Transition]]:
     """The first ``episodes`` episodes of ``dataset`` as ``(s, a, r, s', terminated)`` lists,
-    states through ``agent.indexer`` of the training env's observation, rewards shaped."""
-    from dexgrip.training.skills import skill_observation
-
+    states through ``agent.indexer`` of the training env's view, rewards shaped."""
     _check_source(dataset, skill, source)
-    observation = env.get_wrapper_attr("observation")
+    view = env.get_wrapper_attr("view")
     rollouts = []
     for episode in dataset.iterate_episodes(dataset.episode_indices[:episodes]):
         obs = np.asarray(episode.observations)
         levels = np.asarray(episode.infos["levels"])
         states = [
-            agent.indexer(skill_observation(obs[t], {"levels": levels[t]}, observation))
+            agent.indexer(agent_observation(obs[t], levels[t], view))
             for t in range(len(obs))
         ]
         rewards = _shaped(env, episode)
@@ -104,23 +124,73 @@ def dataset_rollouts(
 
 
 def replay_backwards(
-    agent: Any, rollouts: list[list[Transition]], *, sweeps: int, alpha: float
+    agent: TabularAgent, rollouts: list[list[Transition]], *, sweeps: int, alpha: float
 ) -> None:
     """``sweeps`` one-step Q-learning passes of step ``alpha`` over ``rollouts``, each
-    rollout backwards, into ``agent``'s table."""
-    table = agent.table
-    g = agent.gamma
+    rollout backwards, into ``agent``."""
     for _ in range(sweeps):
         for traj in rollouts:
             for s, a, r, s2, term in reversed(traj):
-                row = table.row(s)
-                q = float(table.values(row)[a])
-                nxt = 0.0 if term else float(table.values(table.find(s2)).max())
-                table.add_one(row, a, alpha * (r + g * nxt - q))
+                agent.q_learning_backup(s, a, r, s2, term, alpha)
+
+
+def gait_rollouts(
+    agent: TabularAgent, env: gym.Env, skill: str, episodes: int, seed: int
+) -> list[list[Transition]]:
+    """``episodes`` rollouts of ``skill``'s hand-coded gait on ``env`` (the first reset
+    seeded with ``seed``), states through ``agent.indexer``."""
+    policy = HandCodedSkill(skill)
+    rollouts: list[list[Transition]] = []
+    for i in range(episodes):
+        obs, _ = env.reset(seed=seed if i == 0 else None)
+        policy.reset()
+        s = agent.indexer(obs)
+        traj = []
+        while True:
+            a = policy.act(obs)
+            obs, r, term, trunc, _ = env.step(a)
+            s2 = agent.indexer(obs)
+            traj.append((s, a, float(r), s2, bool(term)))
+            s = s2
+            if term or trunc:
+                break
+        rollouts.append(traj)
+    return rollouts
+
+
+def seed_from_demonstrations(
+    agent: TabularAgent,
+    env: gym.Env,
+    skill: str,
+    episodes: int,
+    *,
+    sweeps: int = 3,
+    alpha: float = 0.5,
+    seed: int = 0,
+) -> dict[str, float]:
+    """Write ``skill``'s hand-coded gait into ``agent`` (a hand-coded initial policy).
+
+    Plays ``episodes`` rollouts of :class:`~dexgrip.envs.scripted.HandCodedSkill` on the
+    training ``env`` (its starts and rewards, drop penalty included), then replays them
+    (:func:`replay_backwards`). Returns ``{"transitions", "states", "steps_per_s"}``
+    (``steps_per_s``: gait actions played per second).
+    """
+    t0 = time.perf_counter()
+    rollouts = gait_rollouts(agent, env, skill, episodes, seed)
+    dt = time.perf_counter() - t0
+    n = sum(len(r) for r in rollouts)
+    replay_backwards(agent, rollouts, sweeps=sweeps, alpha=alpha)
+    return {"transitions": float(n), "states": float(agent.table.n_rows), "steps_per_s": n / dt}
+
+
+def prefer_pause_on_ties(agent: TabularAgent, bonus: float = PAUSE_BONUS) -> int:
+    """Add ``bonus`` to ``Q(s, pause)`` wherever it is still ``q_init``, so that a frozen
+    greedy policy holds still where nothing it tried beat ``q_init``; returns rows changed."""
+    return agent.add_bonus(PAUSE_ACTION, bonus)
 
 
 def seed_from_dataset(
-    agent: Any,
+    agent: TabularAgent,
     env: Any,
     skill: str,
     source: str | os.PathLike[str],

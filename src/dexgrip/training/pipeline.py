@@ -2,8 +2,8 @@
 
 :func:`run_pipeline` does, in a run folder (:mod:`dexgrip.training.run_folder`):
 
-1. **Skills.** ``learned``: each skill is trained with :func:`dexgrip.training.skills.train_skill`
-   in ``workers`` spawned processes (which die with the run, :mod:`~dexgrip.training.workers`)
+1. **Skills.** ``learned``: each skill is trained with
+   :func:`dexgrip.training.skill_trainer.train_skill` in ``workers`` spawned processes (which die with the run, :mod:`~dexgrip.training.workers`)
    and evaluated greedily with ``evaluate_skill``; each finished
    skill is written at once (``skills/SKILL.npz``, ``SKILL.csv``, then ``SKILL.json`` last), so a
    resumed run trains only the skills that had not finished. ``hand-coded``: the gaits of
@@ -38,7 +38,6 @@ import queue as queue_module
 import sys
 import time
 from collections.abc import Callable, Mapping
-from concurrent.futures import FIRST_COMPLETED, wait
 from pathlib import Path
 from typing import Any
 
@@ -61,7 +60,9 @@ from dexgrip.training.run_folder import (
     read_json,
     set_rng_state,
 )
-from dexgrip.training.workers import new_progress_queue, progress_queue, worker_pool
+from dexgrip.training.skill_eval import EVAL_SEED_OFFSET
+from dexgrip.training.skill_trainer import SKILL_COLUMNS, run_skill_jobs, train_and_save
+from dexgrip.training.workers import new_progress_queue
 
 __all__ = [
     "CHECK_SEED_OFFSET",
@@ -75,7 +76,6 @@ __all__ = [
     "write_run_config",
 ]
 
-EVAL_SEED_OFFSET = 10_000
 CHECK_SEED_OFFSET = 20_000
 RANDOMIZED_SEED_OFFSET = 30_000  # the agents' generators in the randomised evaluation
 CHECK_COLUMNS = ("episodes_done", "successes", "attempts", "median_low_level_actions")
@@ -89,7 +89,6 @@ ORIENT_COLUMNS = (
     "greedy_changes",
     "true_success",
 )
-SKILL_COLUMNS = ("episode", "return", "length", "reward_per_step")
 
 Progress = Callable[..., Any]
 
@@ -153,54 +152,13 @@ def _skill_job(
     out_dir: str,
     eval_episodes: int,
     progress: Any = None,
+    env_kwargs: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
-    """Process-pool entry: train, evaluate and save one skill; returns its metrics.
-
-    ``progress``: a queue that gets ``(skill, reward per step)`` after every episode (default:
-    the queue of the :func:`~dexgrip.training.workers.worker_pool` this job runs in, if any).
-    """
-    from dexgrip.envs.scripted import HandCodedSkill
-    from dexgrip.training.skills import (
-        SkillTrainingConfig,
-        evaluate_skill,
-        evaluation_starts,
-        train_skill,
+    """Process-pool entry: train, evaluate and save one skill; returns its record
+    (:func:`~dexgrip.training.skill_trainer.train_and_save`)."""
+    return train_and_save(
+        skill, config, out_dir, eval_episodes, env_kwargs=env_kwargs, progress=progress
     )
-
-    cfg = SkillTrainingConfig.from_dict(config)
-    progress = progress if progress is not None else progress_queue()
-
-    def report(stats: Any) -> None:
-        if progress is not None:
-            progress.put((skill, stats.return_ / max(stats.length, 1)))
-
-    res = train_skill(skill, cfg, callback=report)
-    out = Path(out_dir)
-    res.agent.save(out / f"{skill}.npz")
-    eps = res.episodes
-    atomic_write_csv(
-        out / f"{skill}.csv",
-        SKILL_COLUMNS,
-        zip(range(len(eps)), eps.returns, eps.lengths, eps.reward_per_step, strict=True),
-    )
-    t0 = time.perf_counter()
-    starts = {**evaluation_starts(cfg), "seed": cfg.seed + EVAL_SEED_OFFSET}
-    metrics = evaluate_skill(skill, res.agent, eval_episodes, **starts).to_dict()
-    starts["observation"] = "measured"  # the gait reads nothing but its step counter
-    gait = evaluate_skill(skill, HandCodedSkill(skill), eval_episodes, **starts).to_dict()
-    record = {
-        "skill": skill,
-        "config": cfg.to_dict(),
-        "episodes": len(eps),
-        "wall_seconds": res.wall_seconds,
-        "eval_wall_seconds": time.perf_counter() - t0,
-        "env_steps": res.env_steps,
-        "demo": res.demo,
-        "metrics": metrics,
-        "gait_metrics": gait,  # the hand-coded gait on the same evaluation starts
-    }
-    atomic_write_json(out / f"{skill}.json", record)  # last: marks the skill as finished
-    return record
 
 
 def _finished_skill(folder: RunFolder, skill: str) -> dict[str, Any] | None:
@@ -281,7 +239,8 @@ def check_skills_freezable(cfg: PipelineConfig) -> None:
     import tempfile
 
     from dexgrip.hierarchy import Option, OptionSet, OptionSetError
-    from dexgrip.training.skills import make_agent, make_skill_env
+    from dexgrip.training.skill_trainer import make_agent
+    from dexgrip.training.skill_training_env import make_skill_env
 
     seen: set[str] = set()
     for s in SKILLS:
@@ -343,40 +302,33 @@ def train_skills_into(
             episodes.set_postfix_str(f"reward/step (last 25): {cells}", refresh=False)
             episodes.update(n)
 
+    def finished(result: dict[str, Any]) -> None:
+        done_skill = result["skill"]
+        rec = _finished_skill(folder, done_skill)  # as a resumed run reads it
+        assert rec is not None
+        records[done_skill] = rec
+        recent.pop(done_skill, None)
+        m = rec["metrics"]
+        bar.set_postfix_str(
+            f"{rec['skill']}: success {m['success_rate']:.0%}, drops {m['drop_rate']:.0%}",
+            refresh=False,
+        )
+        bar.update(1)
+        timing["skills_phase_seconds"] = spent + time.perf_counter() - t0
+        atomic_write_json(timing_path, timing)
+
     try:
-        if todo:
-            queue = None if quiet else new_progress_queue()
-            with worker_pool(min(cfg.workers, len(todo)), progress=queue) as pool:
-                futures = {
-                    pool.submit(
-                        _skill_job,
-                        s,
-                        cfg.skill_config(s).to_dict(),
-                        str(folder.skills_dir),
-                        cfg.skill_eval_episodes,
-                    ): s
-                    for s in todo
-                }
-                pending = set(futures)
-                while pending:
-                    done, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
-                    if queue is not None:
-                        drain(queue)
-                    for fut in done:
-                        done_skill = fut.result()["skill"]
-                        rec = _finished_skill(folder, done_skill)  # as a resumed run reads it
-                        assert rec is not None
-                        records[done_skill] = rec
-                        recent.pop(done_skill, None)
-                        m = rec["metrics"]
-                        bar.set_postfix_str(
-                            f"{rec['skill']}: success {m['success_rate']:.0%}, "
-                            f"drops {m['drop_rate']:.0%}",
-                            refresh=False,
-                        )
-                        bar.update(1)
-                        timing["skills_phase_seconds"] = spent + time.perf_counter() - t0
-                        atomic_write_json(timing_path, timing)
+        queue = None if quiet or not todo else new_progress_queue()
+        run_skill_jobs(
+            {s: cfg.skill_config(s) for s in todo},
+            folder.skills_dir,
+            workers=cfg.workers,
+            eval_episodes=cfg.skill_eval_episodes,
+            job=_skill_job,
+            progress=queue,
+            on_done=finished,
+            on_poll=None if queue is None else lambda: drain(queue),
+        )
     finally:
         episodes.close()
         bar.close()

@@ -19,6 +19,7 @@ import numpy as np
 
 from dexgrip._version import __version__
 from dexgrip.backends.sensors import SENSOR_PROFILES
+from dexgrip.envs.observations import agent_observation
 from dexgrip.training.datasets import LAYOUT_VERSION, EpisodeRecord, write_dataset
 
 __all__ = [
@@ -80,9 +81,8 @@ class SkillAgentPolicy:
         pass
 
     def act(self, obs: Any, info: Mapping[str, Any]) -> int:
-        from dexgrip.training.skills import skill_observation
-
-        return int(self.agent.act(skill_observation(obs, info, self.observation), greedy=True))
+        view = agent_observation(obs, info.get("levels"), self.observation)
+        return int(self.agent.act(view, greedy=True))
 
     def describe(self) -> dict[str, Any]:
         return {"agent": self.source, "observation": self.observation}
