@@ -21,8 +21,8 @@ import time
 
 import numpy as np
 
-from dexgrip.envs.skill_env import SkillEnv
 from dexgrip.envs.observations import AGENT_VIEWS
+from dexgrip.envs.skill_env import SkillEnv
 from dexgrip.training.skill_config import default_config
 from dexgrip.training.skill_trainer import train_skill
 

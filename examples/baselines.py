@@ -19,11 +19,11 @@ Each learned agent gets ``--actions`` environment actions (low-level actions of 
 episodes; the actions that prepare chained and task starts are not counted, as in
 ``SkillResult.env_steps``; ``tabular_ours`` spends up to ``demo_episodes * max_steps`` of them
 on its demonstrations). Every policy is then evaluated greedily with
-``dexgrip.training.skill_eval.evaluate_skill`` from the starts of ``evaluation_starts(default_config)``
-on ``--eval-episodes`` episodes from ``--eval-seed``. Writes ``baselines.csv`` and
-``baselines.json`` (one row per skill x agent x seed) and ``baselines.md`` (a Markdown table,
-means over the seeds) to ``--out``; rows already there from a
-call with the same budget and evaluation are kept, not rerun.
+``dexgrip.training.skill_eval.evaluate_skill`` from the starts of
+``evaluation_starts(default_config)`` on ``--eval-episodes`` episodes from ``--eval-seed``.
+Writes ``baselines.csv`` and ``baselines.json`` (one row per skill x agent x seed) and
+``baselines.md`` (a Markdown table, means over the seeds) to ``--out``; rows already there from
+a call with the same budget and evaluation are kept, not rerun.
 
 Needs ``pip install "dexgrip[baselines]"`` (Stable-Baselines3 and PyTorch) for ``dqn``/``ppo``.
 """

@@ -13,6 +13,7 @@ COMMANDS = [
     [],
     ["run"],
     ["train-skill"],
+    ["train-skills"],
     ["train-orient"],
     ["evaluate"],
     ["render"],

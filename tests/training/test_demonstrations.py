@@ -14,10 +14,10 @@ import dexgrip  # noqa: F401  (registers the envs)
 pytest.importorskip("minari")
 pytest.importorskip("h5py")
 
+from dexgrip.envs.observations import agent_observation
 from dexgrip.training.datasets import DatasetError, open_dataset
 from dexgrip.training.demonstrations import _shaped, dataset_rollouts
 from dexgrip.training.recording import GaitPolicy, RandomActions, record
-from dexgrip.envs.observations import agent_observation
 from dexgrip.training.skill_config import default_config
 from dexgrip.training.skill_eval import evaluate_skill
 from dexgrip.training.skill_trainer import make_agent, train_skill

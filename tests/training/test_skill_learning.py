@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from dexgrip.agents import ExponentialDecay, QLambda, TabularAgent, load_agent
-from dexgrip.envs.scripted import SCRIPTS, HandCodedSkill
 from dexgrip.envs.observations import agent_observation
+from dexgrip.envs.scripted import SCRIPTS, HandCodedSkill
 from dexgrip.training.demonstrations import prefer_pause_on_ties
 from dexgrip.training.skill_config import SkillTrainingConfig, default_config
 from dexgrip.training.skill_eval import RandomPolicy, evaluate_chain, evaluate_skill

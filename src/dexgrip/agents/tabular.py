@@ -225,7 +225,13 @@ class TabularAgent(BaseAgent):
         return self.table.memory_bytes()
 
     def q_learning_backup(
-        self, state: int, action: int, reward: float, next_state: int, terminated: bool, alpha: float
+        self,
+        state: int,
+        action: int,
+        reward: float,
+        next_state: int,
+        terminated: bool,
+        alpha: float,
     ) -> None:
         """One offline one-step Q-learning update (S&B 6.5) of ``Q(state, action)`` with step
         ``alpha`` towards ``reward + gamma max_b Q(next_state, b)`` (``reward`` if

@@ -10,7 +10,6 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from dexgrip.envs.observations import AGENT_VIEWS
 from dexgrip.cli._common import (
     CliError,
     add_output_flags,
@@ -20,6 +19,7 @@ from dexgrip.cli._common import (
     seed_int,
     skill_name,
 )
+from dexgrip.envs.observations import AGENT_VIEWS
 
 EPILOG = """examples:
   dexgrip train-skill rotate_right --episodes 500 --out runs/rr
@@ -170,7 +170,10 @@ def add_skills_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--max-actions", type=positive_int, default=None, help="override max_actions")
     p.add_argument("--no-demos", action="store_true", help="no hand-coded initial policy")
     p.add_argument(
-        "--observation", choices=AGENT_VIEWS, default=None, help="the agents' view (default: each config's)"
+        "--observation",
+        choices=AGENT_VIEWS,
+        default=None,
+        help="the agents' view (default: each config's)",
     )
     p.set_defaults(func=cmd_train_skills)
 
@@ -249,7 +252,9 @@ def cmd_train_skills(args: argparse.Namespace) -> int:
     from dexgrip.training.skill_config import default_config
     from dexgrip.training.skill_trainer import train_skills
 
-    names = list(SKILLS) if args.skills == "all" else [skill_name(s) for s in args.skills.split(",")]
+    names = (
+        list(SKILLS) if args.skills == "all" else [skill_name(s) for s in args.skills.split(",")]
+    )
     over: dict[str, Any] = {"seed": args.seed}
     if args.max_actions is not None:
         over["max_actions"] = args.max_actions

@@ -29,6 +29,8 @@ from dexgrip.rotations import random_quat, rotation_vector_between
 RENAMED_KWARGS = {"gamma": "lift_height", "epsilon": "step_reward"}
 #: A warm-up that loses the ball is redrawn this many times, then the episode starts without.
 WARMUP_RETRIES = 10
+#: Exclusive upper bound of the seeds the env draws for its backend (and wrappers for theirs).
+SEED_BOUND = 2**31 - 1
 #: Metres to millimetres (the progress terms of lift and lower).
 M_TO_MM = 1000.0
 
@@ -107,7 +109,7 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
     | ``skill`` | required | one of ``dexgrip.SKILLS`` |
     | ``backend`` | new ``MujocoBackend()`` | any :class:`~dexgrip.backends.Backend` |
     | ``obs_mode`` | ``"discrete"`` | ``"discrete"`` or ``"continuous"`` |
-    | ``lift_height`` | scene's: 0.083 m | IR height above which the ball counts as lifted (seat: 0.075) |
+    | ``lift_height`` | scene's: 0.083 m | IR height above which the ball is lifted (seat: 0.075) |
     | ``step_reward`` | 0.1 | reward per step while lifted |
     | ``bottom_height`` | scene's: 0.078 m | IR height at or below which the ball is on the seat |
     | ``max_descent`` | 0.010 m | fastest descent per step that ``lower`` counts as controlled |
@@ -162,18 +164,8 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
         _refuse_renamed(renamed)
         self.spec_ = skill_spec(skill)
         self.skill = skill
-        if obs_mode not in SKILL_ENV_OBS_MODES:
-            modes = SKILL_ENV_OBS_MODES
-            raise ValueError(f"unknown obs_mode {obs_mode!r}; choose one of {modes}")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            modes = self.metadata["render_modes"]
-            raise ValueError(f"unknown render_mode {render_mode!r}; choose one of {modes}")
-        if lateral_modes is None:
-            self.mapping = self.spec_.mapping
-        else:
-            if len(lateral_modes) != 2:
-                raise ValueError(f"lateral_modes must be (pair1, pair2) from {LATERAL_MODES}")
-            self.mapping = ActionMapping(*lateral_modes)
+        self._check_modes(obs_mode, render_mode)
+        self.mapping = self._mapping(lateral_modes)
         self._deltas = self.mapping.deltas.astype(np.int64)
         self.obs_mode = obs_mode
         self._owns_backend = backend is None
@@ -209,6 +201,22 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
         self._held = False
         self._viewer = None
 
+    def _check_modes(self, obs_mode: str, render_mode: str | None) -> None:
+        if obs_mode not in SKILL_ENV_OBS_MODES:
+            modes = SKILL_ENV_OBS_MODES
+            raise ValueError(f"unknown obs_mode {obs_mode!r}; choose one of {modes}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            modes = self.metadata["render_modes"]
+            raise ValueError(f"unknown render_mode {render_mode!r}; choose one of {modes}")
+
+    def _mapping(self, lateral_modes: tuple[str, str] | None) -> ActionMapping:
+        """The skill's action mapping, or the one ``lateral_modes`` ask for."""
+        if lateral_modes is None:
+            return self.spec_.mapping
+        if len(lateral_modes) != 2:
+            raise ValueError(f"lateral_modes must be (pair1, pair2) from {LATERAL_MODES}")
+        return ActionMapping(*lateral_modes)
+
     # --- gymnasium API --------------------------------------------------------------------
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -232,7 +240,7 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
             quat = random_quat(self.np_random)
         physics = self._draw_physics()
         for attempt in range(WARMUP_RETRIES + 1):
-            backend_seed = int(self.np_random.integers(2**31 - 1))
+            backend_seed = int(self.np_random.integers(SEED_BOUND))
             state = self.backend.reset(posture, ball_quat=quat, seed=backend_seed)
             self._begin(state)
             n = warmup if attempt < WARMUP_RETRIES else 0
@@ -257,7 +265,14 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
 
     def _check_thresholds(self) -> None:
         """Finite thresholds, ordered in the scene's lifting direction."""
-        names = ("lift_height", "step_reward", "bottom_height", "max_descent", "max_height", "drop_margin")
+        names = (
+            "lift_height",
+            "step_reward",
+            "bottom_height",
+            "max_descent",
+            "max_height",
+            "drop_margin",
+        )
         for name in names:
             value = getattr(self, name)
             if isinstance(value, bool) or not (
@@ -440,7 +455,7 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
         }
 
     def _render_human(self) -> None:
-        try:
+        try:  # here, not at the top: the env runs on backends and machines without MuJoCo
             import mujoco.viewer
         except ImportError as exc:  # pragma: no cover
             raise RuntimeError("render_mode='human' needs mujoco.viewer and a display") from exc
@@ -466,6 +481,7 @@ def own_backend(
         if sensors is not None:
             raise ValueError("sensors= configures the env's own backend; pass it to your backend")
         return backend
+    # here, not at the top: an env on the CAN backend must not need MuJoCo installed
     from dexgrip.backends.mujoco_backend import MujocoBackend
 
     return MujocoBackend(scene=scene or DEFAULT_SCENE, sensors=sensors)

@@ -25,7 +25,7 @@ import gymnasium as gym
 import numpy as np
 
 from dexgrip.envs.scripted import HandCodedSkill
-from dexgrip.envs.skill_env import SkillEnv
+from dexgrip.envs.skill_env import SEED_BOUND, SkillEnv
 from dexgrip.envs.skills import ROTATIONS
 
 __all__ = ["START_RETRIES", "SkillStarts", "TaskStart", "start_env_kwargs"]
@@ -36,8 +36,6 @@ START_RETRIES = 5
 LOWER_CHAIN_STEPS = 60
 #: Actions ``lift`` plays as a predecessor before its ``0..chain_steps`` extra ones.
 LIFT_CHAIN_MIN_STEPS = 10
-#: Exclusive upper bound of the seeds drawn for the envs that prepare a start.
-SEED_BOUND = 2**31 - 1
 
 #: ``task_start(rng) -> held``: play the hierarchy on the skill env's backend up to a
 #: hand-over; True if the skill may continue from there (ball in the hand, task not done).

@@ -9,8 +9,8 @@ variant (:mod:`dexgrip.experiments.seeded`):
 
 - ``scratch``: an empty table (the paper's setting);
 - ``warm``: the table first seeded from :data:`DEMO_EPISODES` rollouts of the hand-coded gait
-  (:func:`dexgrip.training.demonstrations.seed_from_demonstrations`, the skill trainer's demonstration
-  seeding); these rollouts come before the budget and are not on the curve.
+  (:func:`dexgrip.training.demonstrations.seed_from_demonstrations`, the skill trainer's
+  demonstration seeding); these rollouts come before the budget and are not on the curve.
 
 A seed fixes the agent's and the env's random streams; both variants of a seed see the same
 start stream. The metric is reward per step = return / length, averaged over blocks of 25
@@ -39,8 +39,8 @@ from dexgrip.experiments.seeded import (
     seeded_curve_rows,
     write_curves,
 )
-from dexgrip.training.loop import train
 from dexgrip.training.demonstrations import seed_from_demonstrations
+from dexgrip.training.loop import train
 from dexgrip.training.skill_training_env import make_skill_env
 
 __all__ = [

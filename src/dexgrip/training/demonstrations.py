@@ -108,8 +108,7 @@ def dataset_rollouts(
         obs = np.asarray(episode.observations)
         levels = np.asarray(episode.infos["levels"])
         states = [
-            agent.indexer(agent_observation(obs[t], levels[t], view))
-            for t in range(len(obs))
+            agent.indexer(agent_observation(obs[t], levels[t], view)) for t in range(len(obs))
         ]
         rewards = _shaped(env, episode)
         rollouts.append(

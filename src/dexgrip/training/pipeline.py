@@ -3,10 +3,11 @@
 :func:`run_pipeline` does, in a run folder (:mod:`dexgrip.training.run_folder`):
 
 1. **Skills.** ``learned``: each skill is trained with
-   :func:`dexgrip.training.skill_trainer.train_skill` in ``workers`` spawned processes (which die with the run, :mod:`~dexgrip.training.workers`)
-   and evaluated greedily with ``evaluate_skill``; each finished
-   skill is written at once (``skills/SKILL.npz``, ``SKILL.csv``, then ``SKILL.json`` last), so a
-   resumed run trains only the skills that had not finished. ``hand-coded``: the gaits of
+   :func:`dexgrip.training.skill_trainer.train_skill` in ``workers`` spawned processes (which
+   die with the run, :mod:`~dexgrip.training.workers`) and evaluated greedily with
+   ``evaluate_skill``; each finished skill is written at once (``skills/SKILL.npz``,
+   ``SKILL.csv``, then ``SKILL.json`` last), so a resumed run trains only the skills that had
+   not finished. ``hand-coded``: the gaits of
    :meth:`OptionSet.hand_coded`. Or a folder: an existing options folder is copied.
 2. **Freeze** them into ``options/`` (an :class:`~dexgrip.hierarchy.OptionSet`) and load that
    folder back, so a fresh and a resumed run use the same bytes.
@@ -61,7 +62,12 @@ from dexgrip.training.run_folder import (
     set_rng_state,
 )
 from dexgrip.training.skill_eval import EVAL_SEED_OFFSET
-from dexgrip.training.skill_trainer import SKILL_COLUMNS, run_skill_jobs, train_and_save
+from dexgrip.training.skill_trainer import (
+    PROGRESS_WINDOW,
+    SKILL_COLUMNS,
+    run_skill_jobs,
+    train_and_save,
+)
 from dexgrip.training.workers import new_progress_queue
 
 __all__ = [
@@ -295,11 +301,13 @@ def train_skills_into(
             except queue_module.Empty:
                 break
             recent.setdefault(skill, []).append(rps)
-            del recent[skill][:-25]
+            del recent[skill][:-PROGRESS_WINDOW]
             n += 1
         if n:
             cells = ", ".join(f"{k} {sum(v) / len(v):.2f}" for k, v in recent.items())
-            episodes.set_postfix_str(f"reward/step (last 25): {cells}", refresh=False)
+            episodes.set_postfix_str(
+                f"reward/step (last {PROGRESS_WINDOW}): {cells}", refresh=False
+            )
             episodes.update(n)
 
     def finished(result: dict[str, Any]) -> None:

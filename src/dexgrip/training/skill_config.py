@@ -74,8 +74,8 @@ class SkillTrainingConfig:
         drop_penalty: added to the reward of the step that drops the ball (<= 0).
         progress_clip: rotations only: the progress term is clipped to +-``progress_clip``
             degrees per step (None = no clip). Reward (1) pays for any rotation while the ball
-            is above the lift height, and rolling the ball off the tips turns it 25-90 degrees in one
-            step just before it falls: without the clip agents learn to throw the ball. The
+            is above the lift height, and rolling the ball off the tips turns it 25-90 degrees in
+            one step just before it falls: without the clip agents learn to throw the ball. The
             hand-coded gaits never turn more than 22 degrees in one step.
         grasp_bonus: added to the reward when the commanded levels come back to the ``grasp``
             posture's at least 4 actions after the last such return (>= 0; 0 = off): shaping

@@ -11,9 +11,8 @@ import numpy as np
 
 from dexgrip.envs.actions import N_ACTIONS
 from dexgrip.envs.observations import agent_observation
-from dexgrip.envs.skill_env import M_TO_MM, SkillEnv
+from dexgrip.envs.skill_env import M_TO_MM, SEED_BOUND, SkillEnv
 from dexgrip.envs.skills import skill_spec
-from dexgrip.envs.starts import SEED_BOUND
 from dexgrip.training.skill_config import SkillTrainingConfig
 from dexgrip.training.skill_training_env import make_skill_env
 
@@ -172,8 +171,7 @@ def evaluate_skill(
     goal = base.lift_height + LIFT_GOAL_MARGIN
     try:
         runs = [
-            _run_episode(env, policy, kind, goal, seed if i == 0 else None)
-            for i in range(episodes)
+            _run_episode(env, policy, kind, goal, seed if i == 0 else None) for i in range(episodes)
         ]
     finally:
         env.close()

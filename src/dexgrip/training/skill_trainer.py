@@ -61,6 +61,8 @@ SKILL_COLUMNS = ("episode", "return", "length", "reward_per_step")
 DEMO_SEED_OFFSET = 7919
 #: Seconds between two looks at the workers' progress queue.
 POLL_S = 0.5
+#: Episodes per skill in the progress bar's running mean of reward per step.
+PROGRESS_WINDOW = 25
 
 
 def make_agent(env: gym.Env, config: SkillTrainingConfig) -> TabularAgent:

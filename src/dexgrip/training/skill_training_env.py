@@ -18,8 +18,8 @@ import numpy as np
 
 from dexgrip.envs.observations import AgentView
 from dexgrip.envs.shaping import SkillShaping
-from dexgrip.envs.skill_env import SkillEnv
-from dexgrip.envs.starts import SEED_BOUND, SkillStarts, start_env_kwargs
+from dexgrip.envs.skill_env import SEED_BOUND, SkillEnv
+from dexgrip.envs.starts import SkillStarts, start_env_kwargs
 from dexgrip.hierarchy import OptionSet, OrientEnv
 from dexgrip.hierarchy.rule import ExploringRulePolicy
 
