@@ -35,7 +35,6 @@ from __future__ import annotations
 import copy
 import json
 import os
-import queue as queue_module
 import sys
 import time
 from collections.abc import Callable, Mapping
@@ -63,8 +62,8 @@ from dexgrip.training.run_folder import (
 )
 from dexgrip.training.skill_eval import EVAL_SEED_OFFSET
 from dexgrip.training.skill_trainer import (
-    PROGRESS_WINDOW,
     SKILL_COLUMNS,
+    SkillBars,
     run_skill_jobs,
     train_and_save,
 )
@@ -280,53 +279,25 @@ def train_skills_into(
     folder: RunFolder, cfg: PipelineConfig, *, quiet: bool = False
 ) -> dict[str, dict[str, Any]]:
     """Train the skills not yet finished in ``folder`` (parallel processes); all records."""
-    from tqdm.auto import tqdm
-
     folder.skills_dir.mkdir(parents=True, exist_ok=True)
     records = {s: r for s in SKILLS if (r := _finished_skill(folder, s)) is not None}
     todo = [s for s in SKILLS if s not in records]
-    bar = tqdm(total=len(SKILLS), initial=len(records), desc="skills", unit="skill", disable=quiet)
-    episodes = tqdm(desc="skill episodes", unit="ep", disable=quiet)
     timing_path = folder.path / "timing.json"
     timing = read_json(timing_path) if timing_path.is_file() else {}
     spent = float(timing.get("skills_phase_seconds", 0.0))
     t0 = time.perf_counter()
-    recent: dict[str, list[float]] = {}
-
-    def drain(queue: Any) -> None:
-        n = 0
-        while True:
-            try:
-                skill, rps = queue.get_nowait()
-            except queue_module.Empty:
-                break
-            recent.setdefault(skill, []).append(rps)
-            del recent[skill][:-PROGRESS_WINDOW]
-            n += 1
-        if n:
-            cells = ", ".join(f"{k} {sum(v) / len(v):.2f}" for k, v in recent.items())
-            episodes.set_postfix_str(
-                f"reward/step (last {PROGRESS_WINDOW}): {cells}", refresh=False
-            )
-            episodes.update(n)
+    queue = None if quiet or not todo else new_progress_queue()
+    bars = SkillBars(len(SKILLS), len(records), queue=queue, quiet=quiet)
 
     def finished(result: dict[str, Any]) -> None:
-        done_skill = result["skill"]
-        rec = _finished_skill(folder, done_skill)  # as a resumed run reads it
+        rec = _finished_skill(folder, result["skill"])  # as a resumed run reads it
         assert rec is not None
-        records[done_skill] = rec
-        recent.pop(done_skill, None)
-        m = rec["metrics"]
-        bar.set_postfix_str(
-            f"{rec['skill']}: success {m['success_rate']:.0%}, drops {m['drop_rate']:.0%}",
-            refresh=False,
-        )
-        bar.update(1)
+        records[rec["skill"]] = rec
+        bars.finished(rec)
         timing["skills_phase_seconds"] = spent + time.perf_counter() - t0
         atomic_write_json(timing_path, timing)
 
-    try:
-        queue = None if quiet or not todo else new_progress_queue()
+    with bars:
         run_skill_jobs(
             {s: cfg.skill_config(s) for s in todo},
             folder.skills_dir,
@@ -335,11 +306,8 @@ def train_skills_into(
             job=_skill_job,
             progress=queue,
             on_done=finished,
-            on_poll=None if queue is None else lambda: drain(queue),
+            on_poll=bars.drain,
         )
-    finally:
-        episodes.close()
-        bar.close()
     return {s: records[s] for s in SKILLS}
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 import os
+import queue as queue_module
 import time
 from collections.abc import Callable, Iterable, Mapping
 from concurrent.futures import FIRST_COMPLETED, wait
@@ -18,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
+from tqdm.auto import tqdm
 
 from dexgrip._atomic import atomic_write_json
 from dexgrip.agents import TabularAgent, load_agent
@@ -43,6 +45,7 @@ from dexgrip.training.workers import progress_queue, worker_pool
 __all__ = [
     "DEMO_SEED_OFFSET",
     "SKILL_COLUMNS",
+    "SkillBars",
     "SkillResult",
     "make_agent",
     "run_skill_jobs",
@@ -243,6 +246,54 @@ def train_and_save(
     path, rec = write_skill_files(out_dir, res, record)
     eps = res.episodes
     return {**rec, "path": str(path), "returns": eps.returns, "lengths": eps.lengths}
+
+
+class SkillBars:
+    """Progress bars of :func:`run_skill_jobs`: skills done (with the last one's success and
+    drop rate) and episodes run (with each running skill's recent reward per step, read from
+    the workers' ``queue``). A context manager; nothing shows with ``quiet``."""
+
+    def __init__(self, total: int, done: int = 0, *, queue: Any = None, quiet: bool = False):
+        self.queue = queue
+        self.skills = tqdm(total=total, initial=done, desc="skills", unit="skill", disable=quiet)
+        self.episodes = tqdm(desc="skill episodes", unit="ep", disable=quiet)
+        self.recent: dict[str, list[float]] = {}
+
+    def drain(self) -> None:
+        """Read the queue's ``(skill, reward per step)`` reports into the episode bar."""
+        if self.queue is None:
+            return
+        n = 0
+        while True:
+            try:
+                skill, rps = self.queue.get_nowait()
+            except queue_module.Empty:
+                break
+            self.recent.setdefault(skill, []).append(rps)
+            del self.recent[skill][:-PROGRESS_WINDOW]
+            n += 1
+        if n:
+            cells = ", ".join(f"{k} {sum(v) / len(v):.2f}" for k, v in self.recent.items())
+            text = f"reward/step (last {PROGRESS_WINDOW}): {cells}"
+            self.episodes.set_postfix_str(text, refresh=False)
+            self.episodes.update(n)
+
+    def finished(self, record: dict[str, Any]) -> None:
+        """A skill's ``record`` is written: count it, show its evaluation."""
+        self.recent.pop(record["skill"], None)
+        m = record["metrics"]
+        self.skills.set_postfix_str(
+            f"{record['skill']}: success {m['success_rate']:.0%}, drops {m['drop_rate']:.0%}",
+            refresh=False,
+        )
+        self.skills.update(1)
+
+    def __enter__(self) -> SkillBars:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.episodes.close()
+        self.skills.close()
 
 
 def run_skill_jobs(
