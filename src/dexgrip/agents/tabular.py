@@ -246,7 +246,8 @@ class TabularAgent(BaseAgent):
         ``q_init`` (a tie-break towards ``action`` where nothing was learned for it); returns
         the number of states changed."""
         changed = 0
-        for row in range(self.table.n_rows):
+        for state in self.table.states():  # visited states in row order
+            row = self.table.find(int(state))
             if self.table.values(row)[action] == np.float32(self.q_init):
                 self.table.add_one(row, action, bonus)
                 changed += 1

@@ -56,7 +56,7 @@ from dexgrip.agents.base import BaseAgent
 from dexgrip.constants import ACTOR_KINDS, N_ACTORS, SKILLS
 from dexgrip.envs.actions import N_ACTIONS
 from dexgrip.envs.levels import N_LEVELS
-from dexgrip.envs.observations import OPTION_VIEWS, agent_observation
+from dexgrip.envs.observations import OPTION_VIEWS, agent_observation, agent_observation_space
 from dexgrip.envs.scripted import HandCodedSkill
 
 MANIFEST = "manifest.json"
@@ -76,7 +76,7 @@ MANIFEST_VERSION = 1
 #: The spaces every skill agent must have been trained on (SkillEnv, discrete observations).
 SKILL_OBSERVATION_SPACE = spaces.MultiDiscrete([N_LEVELS] * N_ACTORS)
 #: ... or, for ``observation="both"``, measured then commanded levels.
-SKILL_BOTH_OBSERVATION_SPACE = spaces.MultiDiscrete([N_LEVELS] * (2 * N_ACTORS))
+SKILL_BOTH_OBSERVATION_SPACE = agent_observation_space(SKILL_OBSERVATION_SPACE, "both")
 SKILL_ACTION_SPACE = spaces.Discrete(N_ACTIONS)
 #: Observation mode -> the space a skill agent of that mode observes.
 SKILL_OBSERVATION_SPACES = {
