@@ -186,7 +186,10 @@ def _row(m: Any) -> str:
 
 
 #: The start distributions of the comparison: the training one, and the grasp posture alone.
-COMPARED_STARTS = (("varied", {}), ("grasp", {"warmup_steps": 0, "chain_prob": 0.0}))
+COMPARED_STARTS: tuple[tuple[str, dict[str, Any]], ...] = (
+    ("varied", {}),
+    ("grasp", {"warmup_steps": 0, "chain_prob": 0.0}),
+)
 #: The chains of the comparison: name, option steps, end at the grasp levels.
 COMPARED_CHAINS = (("chain", (5, 40), False), ("chain_grasp", (4, 40), True))
 

@@ -42,7 +42,7 @@ LIFT_CHAIN_MIN_STEPS = 10
 TaskStart = Callable[[np.random.Generator], bool]
 
 
-def start_env_kwargs(env: SkillEnv) -> dict[str, float]:
+def start_env_kwargs(env: SkillEnv) -> dict[str, Any]:
     """``env``'s thresholds (m), for the envs that prepare its starts on its backend."""
     return {
         "lift_height": env.lift_height,
@@ -101,7 +101,8 @@ class SkillStarts(gym.Wrapper):
     def _pred_env(self, name: str) -> SkillEnv:
         env = self._pred_envs.get(name)
         if env is None:
-            env = SkillEnv(name, backend=self.skill_env.backend, **start_env_kwargs(self.skill_env))
+            kw = start_env_kwargs(self.skill_env)
+            env = SkillEnv(name, backend=self.skill_env.backend, **kw)
             self._pred_envs[name] = env
         return env
 

@@ -105,11 +105,14 @@ def _seed_demonstrations(
     """The config's hand-coded initial policy in ``agent`` (dataset or gait); its stats."""
     if not cfg.demo_episodes:
         return {}
-    kw = {"sweeps": cfg.demo_sweeps, "alpha": cfg.demo_alpha}
+    sweeps, alpha = cfg.demo_sweeps, cfg.demo_alpha
     if cfg.demo_dataset is not None:
-        return seed_from_dataset(agent, env, skill, cfg.demo_dataset, cfg.demo_episodes, **kw)
+        return seed_from_dataset(
+            agent, env, skill, cfg.demo_dataset, cfg.demo_episodes, sweeps=sweeps, alpha=alpha
+        )
+    seed = cfg.seed + DEMO_SEED_OFFSET
     return seed_from_demonstrations(
-        agent, env, skill, cfg.demo_episodes, seed=cfg.seed + DEMO_SEED_OFFSET, **kw
+        agent, env, skill, cfg.demo_episodes, sweeps=sweeps, alpha=alpha, seed=seed
     )
 
 
