@@ -19,7 +19,6 @@ from dexgrip.backends.can.protocol import (
     FrameId,
     Mode,
 )
-from dexgrip.backends.can.simulated_controller import main as controller_main
 from dexgrip.backends.can.testing import (
     ThreadGuard,
     ToyGripper,
@@ -265,22 +264,3 @@ def test_controller_clips_targets_outside_its_own_limits() -> None:
                     break
         assert got is not None and got.signals["Status"] & FingerStatus.TARGET_CLIPPED
         assert ctl._targets[1] == pytest.approx(toy.actor_high[1])
-
-
-def test_command_line_serves_on_a_virtual_channel(capsys: pytest.CaptureFixture[str]) -> None:
-    rc = controller_main(
-        [
-            "--interface",
-            "virtual",
-            "--channel",
-            unique_channel(),
-            "--physics",
-            "toy",
-            "--duration",
-            "0.05",
-        ]
-    )
-    assert rc == 0
-    assert "simulated controller on virtual:" in capsys.readouterr().out
-    with pytest.raises(SystemExit):
-        controller_main(["--channel", "x"])  # --interface is required

@@ -18,7 +18,7 @@ def _between(text: str, begin: str, end: str) -> str:
 
 
 def test_posture_table_matches_the_compiled_keyframes() -> None:
-    """Fails when the keyframes change: run ``python -m dexgrip.backends.can.postures --write
+    """Fails when the keyframes change: run ``dexgrip hw postures --write
     docs/can_protocol.md``."""
     table = _between(DOC.read_text(), postures.TABLE_BEGIN, postures.TABLE_END)
     assert table == postures.markdown_table(postures.model_postures())
@@ -28,7 +28,7 @@ def test_posture_table_matches_the_compiled_keyframes() -> None:
 
 
 def test_fault_table_is_generated_from_the_code() -> None:
-    """Fails when FAULT_TABLE changes: run ``python -m dexgrip.backends.can.safety --write
+    """Fails when FAULT_TABLE changes: run ``dexgrip hw fault-table --write
     docs/can_protocol.md``."""
     table = _between(DOC.read_text(), safety.TABLE_BEGIN, safety.TABLE_END)
     assert table == safety.markdown_table()

@@ -91,16 +91,6 @@ def test_agent_trained_on_one_backend_runs_on_the_other(can_backend: CanBackend)
     assert can_backend.stats["malformed"] == 0 and can_backend.stats["unknown"] == 0
 
 
-def test_command_line_controller_runs_the_mujoco_physics(
-    capsys: pytest.CaptureFixture[str],
-) -> None:
-    from dexgrip.backends.can.simulated_controller import main
-
-    rc = main(["--interface", "virtual", "--channel", unique_channel(), "--duration", "0.05"])
-    assert rc == 0
-    assert "lock-step" in capsys.readouterr().out
-
-
 def test_default_limits_are_the_models_actuator_ranges() -> None:
     from dexgrip.backends.can.backend import DEFAULT_ACTOR_HIGH, DEFAULT_ACTOR_LOW
 

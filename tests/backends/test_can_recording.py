@@ -11,7 +11,7 @@ import pytest
 
 from dexgrip.backends.can import SimulatedController
 from dexgrip.backends.can.protocol import FINGER_COMMAND_IDS, FrameId
-from dexgrip.backends.can.recording import SessionRecorder, main, read_session, replay
+from dexgrip.backends.can.recording import SessionRecorder, read_session, replay
 from dexgrip.backends.can.testing import ThreadGuard, ToyGripper, sim_rig, unique_channel
 from dexgrip.constants import N_ACTORS
 
@@ -58,15 +58,6 @@ def test_record_decode_and_replay(tmp_path: Path, suffix: str) -> None:
         reading = fresh.reading()
         assert reading is not None
         np.testing.assert_allclose(reading.actor_positions, final, atol=1e-4)
-
-
-def test_recording_cli_prints_frames(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    log = tmp_path / "s.blf"
-    with sim_rig(backend={"record": log}) as (_, be):
-        be.reset("rest")
-    assert main([str(log), "--limit", "3"]) == 0
-    out = capsys.readouterr().out
-    assert out.strip().endswith("frames") and "0x" in out
 
 
 def test_bad_log_names_and_directions(tmp_path: Path) -> None:

@@ -26,6 +26,9 @@ COMMANDS = [
     ["hw", "run"],
     ["hw", "sim-controller"],
     ["hw", "conformance"],
+    ["hw", "decode"],
+    ["hw", "postures"],
+    ["hw", "fault-table"],
 ]
 
 

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from pathlib import Path
 
 import pytest
 
-from dexgrip.backends.can.testing import ThreadGuard
+from dexgrip.backends.can import postures, safety
+from dexgrip.backends.can.testing import ThreadGuard, sim_rig, unique_channel
 from dexgrip.cli.main import main
 
 
@@ -34,3 +36,65 @@ def test_missing_imu_port_is_one_line(cli_error: Callable[[list[str]], str]) -> 
 
 def test_conformance_needs_a_bus(cli_error: Callable[[list[str]], str]) -> None:
     assert "--interface and --channel" in cli_error(["hw", "conformance"])
+
+
+def test_sim_controller_runs_the_mujoco_physics(capsys: pytest.CaptureFixture[str]) -> None:
+    with ThreadGuard():
+        rc = main(
+            [
+                "hw",
+                "sim-controller",
+                "--interface",
+                "virtual",
+                "--channel",
+                unique_channel(),
+                "--duration",
+                "0.05",
+            ]
+        )
+    assert rc == 0
+    assert "lock-step" in capsys.readouterr().out
+
+
+def test_sim_controller_serves_on_a_virtual_channel(capsys: pytest.CaptureFixture[str]) -> None:
+    with ThreadGuard():
+        rc = main(
+            [
+                "hw",
+                "sim-controller",
+                "--interface",
+                "virtual",
+                "--channel",
+                unique_channel(),
+                "--physics",
+                "toy",
+                "--duration",
+                "0.05",
+            ]
+        )
+    assert rc == 0
+    assert "simulated controller on virtual:" in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        main(["hw", "sim-controller", "--channel", "x"])  # --interface is required
+
+
+def test_decode_prints_frames(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    log = tmp_path / "s.blf"
+    with ThreadGuard(), sim_rig(backend={"record": log}) as (_, be):
+        be.reset("rest")
+    assert main(["hw", "decode", str(log), "--limit", "3"]) == 0
+    out = capsys.readouterr().out
+    assert out.strip().endswith("frames") and "0x" in out
+
+
+def test_table_commands_print_and_write_the_generated_tables(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["hw", "postures"]) == 0
+    assert capsys.readouterr().out.strip() == postures.markdown_table(postures.model_postures())
+    assert main(["hw", "fault-table"]) == 0
+    assert capsys.readouterr().out.strip() == safety.markdown_table()
+    doc = tmp_path / "doc.md"
+    doc.write_text(f"a\n{safety.TABLE_BEGIN}\nold\n{safety.TABLE_END}\nb\n", encoding="utf-8")
+    assert main(["hw", "fault-table", "--write", str(doc)]) == 0
+    assert doc.read_text(encoding="utf-8") == f"a\n{safety.markdown_table()}\nb\n"

@@ -291,6 +291,7 @@ def load_agent(
     action_space: spaces.Space | None = None,
 ) -> BaseAgent:
     """Load any registered agent from ``path``, dispatching on the file's ``algorithm``."""
+    # here, not at the top: dexgrip.agents imports this module first (an import cycle)
     import dexgrip.agents  # noqa: F401  (registers the built-in agents)
 
     arrays, meta = read_agent_file(path)

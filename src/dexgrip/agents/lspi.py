@@ -180,7 +180,7 @@ def lstdq(
         except np.linalg.LinAlgError:
             w_c = np.linalg.lstsq(a_mat, b, rcond=None)[0]
     else:
-        try:
+        try:  # scipy is optional (the lspi extra): imported only for a large system
             from scipy import sparse
             from scipy.sparse import linalg as sla
         except ImportError as exc:  # pragma: no cover - depends on the environment

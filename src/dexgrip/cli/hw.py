@@ -1,8 +1,11 @@
 """``dexgrip hw``: the gripper over CAN - check, jog, run a policy, conformance, sim controller.
 
-Every subcommand talks to a CECX controller (or the :class:`SimulatedController`) through
-:class:`~dexgrip.backends.can.CanBackend`. ``--sim`` starts a simulated controller (MuJoCo
-physics) in this process on a private virtual bus, to try the commands without hardware.
+``check``, ``jog``, ``run`` and ``conformance`` talk to a CECX controller (or the
+:class:`SimulatedController`) through :class:`~dexgrip.backends.can.CanBackend`. ``--sim``
+starts a simulated controller (MuJoCo physics) in this process on a private virtual bus, to try
+the commands without hardware. ``sim-controller`` serves one on a CAN channel; ``decode`` prints
+a recorded session; ``postures`` and ``fault-table`` print (or write) the generated tables of
+``docs/can_protocol.md``.
 """
 
 from __future__ import annotations
@@ -10,6 +13,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import itertools
+import logging
 import math
 import os
 from collections.abc import Callable, Iterator
@@ -25,6 +29,9 @@ EPILOG = """examples:
   dexgrip hw run --interface socketcan --channel can0 --imu-serial /dev/ttyUSB0 --run runs/x
   dexgrip hw conformance --interface socketcan --channel can0   # judge a controller program
   dexgrip hw sim-controller --interface socketcan --channel vcan0 --time-scale 1
+  dexgrip hw decode run.blf --limit 20                    # a recorded session, decoded
+  dexgrip hw postures --write docs/can_protocol.md        # regenerate the contract's tables
+  dexgrip hw fault-table --write docs/can_protocol.md
 """
 
 #: Largest ``hw jog --deg``, degrees: a jog is a small test move, not a way around the limits.
@@ -36,7 +43,8 @@ _SIM_IDS = itertools.count()
 def add_parsers(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "hw",
-        help="the gripper over CAN: check, jog, run a policy, conformance, simulated controller",
+        help="the gripper over CAN: check, jog, run a policy, conformance, simulated controller, "
+        "session logs, the contract's tables",
         description=__doc__,
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -95,16 +103,57 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     )
     k.set_defaults(func=cmd_conformance)
 
-    s = hw.add_parser("sim-controller", help="serve the simulated controller on a CAN channel")
+    s = hw.add_parser(
+        "sim-controller",
+        help="serve the simulated controller on a CAN channel",
+        description="CECX controller stand-in: the MuJoCo gripper behind the dexgrip CAN "
+        "contract, served until interrupted (or --duration s).",
+    )
     s.add_argument("--interface", required=True, help="python-can interface (socketcan, ...)")
     s.add_argument("--channel", required=True, help="channel (e.g. vcan0)")
     s.add_argument("--bitrate", type=int, default=None, help="bit/s (real interfaces)")
-    s.add_argument("--time-scale", type=float, default=None, help="wall s per controller s")
-    s.add_argument("--physics", choices=("mujoco", "toy"), default="mujoco", help="physics")
+    clock = s.add_mutually_exclusive_group()
+    clock.add_argument("--lockstep", action="store_true", help="advance only on commands (default)")
+    clock.add_argument(
+        "--time-scale",
+        type=float,
+        default=None,
+        help="wall s per controller s: 1 = real time, 20 = 20x slower than real time",
+    )
+    s.add_argument(
+        "--physics",
+        choices=("mujoco", "toy"),
+        default="mujoco",
+        help="mujoco: the MuJoCo gripper; toy: a kinematic stand-in (no MuJoCo, for smoke tests)",
+    )
     s.add_argument("--scene", default=None, help="MuJoCo scene (upright, top_mounted)")
     s.add_argument("--duration", type=float, default=None, help="stop after this many s")
     s.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
     s.set_defaults(func=cmd_sim_controller)
+
+    d = hw.add_parser("decode", help="print a recorded CAN session (.blf, .asc) decoded")
+    d.add_argument("log", type=Path, help=".blf or .asc file")
+    d.add_argument("--limit", type=int, default=None, help="print at most this many frames")
+    d.set_defaults(func=cmd_decode)
+
+    t = hw.add_parser(
+        "postures",
+        help="the contract's posture table, read from the model's keyframes",
+        description="Print the posture table (or replace it in DOC between its markers, e.g. "
+        "--write docs/can_protocol.md).",
+    )
+    t.add_argument("--scene", default=None, help="model scene (default: the default scene)")
+    t.add_argument("--write", default=None, metavar="DOC", help="replace the table in DOC")
+    t.set_defaults(func=cmd_postures)
+
+    f = hw.add_parser(
+        "fault-table",
+        help="the contract's fault table, generated from the code",
+        description="Print the fault table (or replace it in DOC between its markers, e.g. "
+        "--write docs/can_protocol.md).",
+    )
+    f.add_argument("--write", default=None, metavar="DOC", help="replace the table in DOC")
+    f.set_defaults(func=cmd_fault_table)
 
 
 def _bus_flags(p: argparse.ArgumentParser) -> None:
@@ -354,18 +403,79 @@ def cmd_conformance(args: argparse.Namespace) -> int:
 
 
 def cmd_sim_controller(args: argparse.Namespace) -> int:
-    """``python -m dexgrip.backends.can.simulated_controller`` with the same flags."""
-    from dexgrip.backends.can.simulated_controller import main as controller_main
+    """Serve a simulated gripper on a CAN channel until interrupted (or ``--duration`` s)."""
+    import threading
 
-    argv = ["--interface", args.interface, "--channel", args.channel, "--physics", args.physics]
-    for flag, value in (
-        ("--bitrate", args.bitrate),
-        ("--time-scale", args.time_scale),
-        ("--scene", args.scene),
-        ("--duration", args.duration),
-    ):
-        if value is not None:
-            argv += [flag, str(value)]
-    if args.verbose:
-        argv.append("-v")
-    return int(controller_main(argv))
+    from dexgrip.backends.base import Backend
+    from dexgrip.backends.can import SimulatedController
+
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING)
+    backend: Backend
+    if args.physics == "toy":
+        from dexgrip.backends.can.testing import ToyGripper
+
+        backend = ToyGripper()
+    else:
+        from dexgrip.backends import MujocoBackend
+
+        backend = MujocoBackend() if args.scene is None else MujocoBackend(scene=args.scene)
+    controller = SimulatedController(
+        backend,
+        interface=args.interface,
+        channel=args.channel,
+        bitrate=args.bitrate,
+        time_scale=args.time_scale,
+        own_backend=True,
+    )
+    done = threading.Event()
+    with controller:
+        clock = "lock-step" if args.time_scale is None else f"time scale {args.time_scale}"
+        echo(f"simulated controller on {args.interface}:{args.channel} ({clock})")
+        try:
+            done.wait(args.duration)
+        except KeyboardInterrupt:
+            pass
+    return 0 if controller.error is None else 1
+
+
+def cmd_decode(args: argparse.Namespace) -> int:
+    """Print a decoded session log, one frame a line, then the number of frames."""
+    from dexgrip.backends.can.recording import read_session
+
+    rows = read_session(args.log)
+    for row in rows[: args.limit]:
+        sig = " ".join(f"{k}={v:g}" for k, v in row.signals.items())
+        echo(
+            f"{row.timestamp:.6f} {'rx' if row.is_rx else 'tx'} 0x{row.frame_id:03X} "
+            f"{row.name:<20} {sig}"
+        )
+    echo(f"{len(rows)} frames")
+    return 0
+
+
+def _print_or_write(table: str, doc: str | None, begin: str, end: str) -> int:
+    if doc is None:
+        echo(table)
+        return 0
+    from dexgrip._atomic import replace_marked
+
+    replace_marked(doc, begin, end, table)
+    return 0
+
+
+def cmd_postures(args: argparse.Namespace) -> int:
+    """Print the posture table (paste it between the markers in docs/can_protocol.md)."""
+    from dexgrip.backends.can import postures
+    from dexgrip.constants import DEFAULT_SCENE
+
+    table = postures.markdown_table(postures.model_postures(args.scene or DEFAULT_SCENE))
+    return _print_or_write(table, args.write, postures.TABLE_BEGIN, postures.TABLE_END)
+
+
+def cmd_fault_table(args: argparse.Namespace) -> int:
+    """Print the fault table, or replace it in a doc (``--write docs/can_protocol.md``)."""
+    from dexgrip.backends.can import safety
+
+    return _print_or_write(
+        safety.markdown_table(), args.write, safety.TABLE_BEGIN, safety.TABLE_END
+    )

@@ -47,7 +47,7 @@ def final_blocks(curves: Curves) -> int:
 
 def plot_bands(curves: Sequence[Curves], png_path: str | os.PathLike[str], *, title: str) -> Path:
     """One panel per variant: per agent the mean over seeds and its 95% band (PNG, atomic)."""
-    import matplotlib
+    import matplotlib  # optional (the plot extra): imported only to draw
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

@@ -1,7 +1,6 @@
 """Fig. 5 of the paper: tabular TD agents with different parameters on the z-rotation skill.
 
-``python -m dexgrip.experiments.fig5 OUT_DIR [--episodes 500] [--seeds 0-4] [--quick]``
-(or ``dexgrip reproduce fig5``).
+``dexgrip reproduce fig5 [--out OUT_DIR] [--episodes 500] [--seeds 0-4] [--quick]``.
 
 Every agent learns ``rotate_right`` with the paper's reward (1) from the ``grasp`` start (no
 shaping, the measured 5^12 levels as state, constant alpha and epsilon) once per seed and per
@@ -21,7 +20,6 @@ block), ``fig5.png`` (mean and 95% band per agent, one panel per variant) and ``
 
 from __future__ import annotations
 
-import argparse
 import os
 import time
 from collections.abc import Sequence
@@ -34,8 +32,6 @@ from dexgrip.experiments.band_report import write_report
 from dexgrip.experiments.seeded import (
     CURVE_COLUMNS,
     VARIANTS,
-    parse_seeds,
-    parse_variants,
     seeded_curve_rows,
     write_curves,
 )
@@ -202,35 +198,3 @@ def _cost(job: tuple[Any, ...]) -> float:
 
 
 FIG5_TITLE = "Fig. 5: learning rotate_right (z axis), tabular agents, 5^12 x 49"
-
-
-def main(argv: list[str] | None = None) -> None:
-    """Command line (see the module docstring)."""
-    parser = argparse.ArgumentParser(description="Reproduce Fig. 5 (tabular agents, z rotation)")
-    parser.add_argument("out_dir", help="folder for fig5.csv, fig5.png and fig5.md")
-    parser.add_argument("--episodes", type=int, default=DEFAULT_EPISODES, help="per run")
-    parser.add_argument("--seeds", default="0-4", help="e.g. 0-4 or 0,1,2")
-    parser.add_argument("--variant", default="both", help="scratch, warm or both")
-    parser.add_argument("--max-steps", type=int, default=50, help="actions per episode")
-    parser.add_argument("--workers", type=int, default=2, help="parallel processes")
-    parser.add_argument("--quick", action="store_true", help="two agents, short episodes")
-    args = parser.parse_args(argv)
-    try:
-        seeds, variants = parse_seeds(args.seeds), parse_variants(args.variant)
-    except ValueError as exc:
-        parser.error(str(exc))
-    paths = run_fig5(
-        args.out_dir,
-        episodes=args.episodes,
-        seeds=seeds,
-        variants=variants,
-        quick=args.quick,
-        max_steps=args.max_steps,
-        workers=args.workers,
-        progress=True,
-    )
-    print(f"wrote {paths['csv']}, {paths['png']} and {paths['md']}")
-
-
-if __name__ == "__main__":
-    main()

@@ -1,7 +1,6 @@
 """Fig. 6 of the paper: continuous-state agents against the tabular agent on the z-rotation skill.
 
-``python -m dexgrip.experiments.fig6 OUT_DIR [--episodes 400] [--seeds 0-4] [--quick]``
-(or ``dexgrip reproduce fig6``).
+``dexgrip reproduce fig6 [--out OUT_DIR] [--episodes 400] [--seeds 0-4] [--quick]``.
 
 As Fig. 5 (:mod:`dexgrip.experiments.fig5`): every agent learns ``rotate_right`` with the
 paper's reward (1) from the ``grasp`` start, no shaping, once per seed and per variant
@@ -26,7 +25,6 @@ summary table).
 
 from __future__ import annotations
 
-import argparse
 import os
 import time
 from collections.abc import Sequence
@@ -51,8 +49,6 @@ from dexgrip.experiments.fig5 import (
 from dexgrip.experiments.seeded import (
     CURVE_COLUMNS,
     VARIANTS,
-    parse_seeds,
-    parse_variants,
     seeded_curve_rows,
     write_curves,
 )
@@ -273,35 +269,3 @@ def _cost(job: tuple[Any, ...]) -> float:
 
 
 FIG6_TITLE = "Fig. 6: learning rotate_right (z axis), continuous agents vs. tabular"
-
-
-def main(argv: list[str] | None = None) -> None:
-    """Command line (see the module docstring)."""
-    parser = argparse.ArgumentParser(description="Reproduce Fig. 6 (continuous agents, z rotation)")
-    parser.add_argument("out_dir", help="folder for fig6.csv, fig6.png and fig6.md")
-    parser.add_argument("--episodes", type=int, default=DEFAULT_EPISODES, help="per run")
-    parser.add_argument("--seeds", default="0-4", help="e.g. 0-4 or 0,1,2")
-    parser.add_argument("--variant", default="both", help="scratch, warm or both")
-    parser.add_argument("--max-steps", type=int, default=40, help="actions per episode")
-    parser.add_argument("--workers", type=int, default=2, help="parallel processes")
-    parser.add_argument("--quick", action="store_true", help="few, short episodes")
-    args = parser.parse_args(argv)
-    try:
-        seeds, variants = parse_seeds(args.seeds), parse_variants(args.variant)
-    except ValueError as exc:
-        parser.error(str(exc))
-    paths = run_fig6(
-        args.out_dir,
-        episodes=args.episodes,
-        seeds=seeds,
-        variants=variants,
-        quick=args.quick,
-        max_steps=args.max_steps,
-        workers=args.workers,
-        progress=True,
-    )
-    print(f"wrote {paths['csv']}, {paths['png']} and {paths['md']}")
-
-
-if __name__ == "__main__":
-    main()

@@ -1,7 +1,6 @@
 """Fig. 7 of the paper: high-level actions per learning episode of the orientation task.
 
-``python -m dexgrip.experiments.fig7 OUT_DIR [--episodes 50] [--seeds 0,1,2,3,4] [--options DIR]``
-(or ``dexgrip reproduce fig7``).
+``dexgrip reproduce fig7 [--out OUT_DIR] [--episodes 50] [--seeds 0-4] [--options DIR]``.
 
 Each seed is one high-level learning run (SMDP Q-learning over the frozen options, the
 pipeline's defaults of :class:`~dexgrip.training.hierarchical.OrientTrainingConfig`) in its own
@@ -13,7 +12,6 @@ robust and until it was stable, median actions of the last 10 episodes, greedy e
 
 from __future__ import annotations
 
-import argparse
 import multiprocessing
 import os
 from collections.abc import Sequence
@@ -27,6 +25,8 @@ from dexgrip.training.config import resolve
 from dexgrip.training.pipeline import run_pipeline
 from dexgrip.training.run_folder import (
     RunFolder,
+    _pyplot,
+    _save,
     atomic_write_csv,
     atomic_write_json,
     read_csv,
@@ -126,8 +126,6 @@ def run_fig7(
 
 def plot_fig7(csv_path: str | os.PathLike[str], png_path: str | os.PathLike[str]) -> Path:
     """High-level actions per learning episode: every seed thin, their mean thick."""
-    from dexgrip.training.run_folder import _pyplot, _save
-
     plt = _pyplot()
     data = read_csv(csv_path)
     seeds = np.unique(data["seed"])
@@ -151,29 +149,3 @@ def plot_fig7(csv_path: str | os.PathLike[str], png_path: str | os.PathLike[str]
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
     return _save(fig, plt, png_path)
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Command line (see the module docstring)."""
-    p = argparse.ArgumentParser(prog="python -m dexgrip.experiments.fig7", description=__doc__)
-    p.add_argument("out_dir", type=Path)
-    p.add_argument("--episodes", type=int, default=50)
-    p.add_argument("--seeds", default="0,1,2,3,4")
-    p.add_argument("--options", type=Path, default=None)
-    p.add_argument("--quick", action="store_true")
-    p.add_argument("--force", action="store_true")
-    a = p.parse_args(argv)
-    paths = run_fig7(
-        a.out_dir,
-        episodes=a.episodes,
-        seeds=[int(s) for s in a.seeds.split(",")],
-        options=a.options,
-        quick=a.quick,
-        force=a.force,
-    )
-    print(paths["png"])
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

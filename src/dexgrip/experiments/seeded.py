@@ -13,8 +13,6 @@ from __future__ import annotations
 import csv
 import os
 import re
-import sys
-import time
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import as_completed
 from dataclasses import dataclass
@@ -22,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from tqdm.auto import tqdm
 
 from dexgrip._atomic import atomic_write_csv
 from dexgrip.training.loop import reward_per_step_blocks
@@ -103,23 +102,23 @@ def run_jobs(
 
     Results in the order of ``jobs``, whatever the order in which they finish. ``cost``: a
     guess of a job's run time; the costliest are started first (less idle time at the end).
-    ``progress``: one line on stderr per finished job.
+    ``progress``: a progress bar (tqdm, on stderr) of finished jobs.
     """
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
     order = sorted(range(len(jobs)), key=lambda k: -cost(jobs[k]) if cost else 0.0)
-    t0 = time.perf_counter()
     results: dict[int, dict[str, Any]] = {}
-    if workers == 1 or len(jobs) == 1:
-        for done, k in enumerate(order, start=1):
-            results[k] = fn(*jobs[k])
-            _report(progress, label, done, len(jobs), t0)
-    else:
-        with worker_pool(min(workers, len(jobs))) as pool:
-            futures = {pool.submit(fn, *jobs[k]): k for k in order}
-            for done, fut in enumerate(as_completed(futures), start=1):
-                results[futures[fut]] = fut.result()
-                _report(progress, label, done, len(jobs), t0)
+    with tqdm(total=len(jobs), desc=label, unit="run", disable=not progress) as bar:
+        if workers == 1 or len(jobs) == 1:
+            for k in order:
+                results[k] = fn(*jobs[k])
+                bar.update()
+        else:
+            with worker_pool(min(workers, len(jobs))) as pool:
+                futures = {pool.submit(fn, *jobs[k]): k for k in order}
+                for fut in as_completed(futures):
+                    results[futures[fut]] = fut.result()
+                    bar.update()
     return [results[k] for k in range(len(jobs))]
 
 
@@ -149,12 +148,6 @@ def seeded_curve_rows(
     for (spec, variant, seed, *_), res in zip(jobs, results, strict=True):
         rows += curve_rows(spec.columns(), variant, seed, res, block)
     return rows
-
-
-def _report(progress: bool, label: str, done: int, total: int, t0: float) -> None:
-    if progress:
-        wall = time.perf_counter() - t0
-        print(f"{label}: {done}/{total} runs done ({wall:.0f} s)", file=sys.stderr, flush=True)
 
 
 def curve_rows(

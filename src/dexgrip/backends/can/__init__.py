@@ -11,8 +11,6 @@
 See ``docs/can_protocol.md``.
 """
 
-from typing import TYPE_CHECKING, Any
-
 from dexgrip.backends.can.backend import CanBackend, CanBackendConfig, sim_settings
 from dexgrip.backends.can.imu import (
     CanBusImu,
@@ -23,19 +21,7 @@ from dexgrip.backends.can.imu import (
     SerialImu,
 )
 from dexgrip.backends.can.protocol import DBC_PATH, PROTOCOL_VERSION, Codec, FrameId
-
-if TYPE_CHECKING:
-    from dexgrip.backends.can.simulated_controller import ControllerConfig, SimulatedController
-
-
-def __getattr__(name: str) -> Any:
-    # lazy, so that ``python -m dexgrip.backends.can.simulated_controller`` runs the module once
-    if name in ("ControllerConfig", "SimulatedController"):
-        from dexgrip.backends.can import simulated_controller
-
-        return getattr(simulated_controller, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
+from dexgrip.backends.can.simulated_controller import ControllerConfig, SimulatedController
 
 __all__ = [
     "DBC_PATH",

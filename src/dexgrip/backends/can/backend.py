@@ -43,6 +43,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from dexgrip.backends.base import Backend, GripperState, HardwareError
 from dexgrip.backends.can.imu import CanBusImu, ImuSample, ImuSource, NoImu
+from dexgrip.backends.can.postures import model_postures
 from dexgrip.backends.can.protocol import (
     COUNTER_NONE,
     FINGER_FEEDBACK_IDS,
@@ -64,6 +65,7 @@ from dexgrip.backends.can.protocol import (
     counter_next,
     rolling_next,
 )
+from dexgrip.backends.can.recording import SessionRecorder
 from dexgrip.backends.can.safety import Safety, SafetyMachine, StopLatched
 from dexgrip.constants import ACTOR_NAMES, ACTORS_PER_FINGER, N_ACTORS, N_FINGERS
 
@@ -222,8 +224,6 @@ class CanBackend(Backend):
         if isinstance(imu, NoImu) and cfg.require_imu:
             raise ValueError("imu=NoImu() needs require_imu=False (the orientation reads NaN)")
         if cfg.postures is None:
-            from dexgrip.backends.can.postures import model_postures
-
             self._postures: dict[str, NDArray[np.float64]] = {
                 k: np.asarray(v, dtype=np.float64) for k, v in model_postures().items()
             }
@@ -281,8 +281,6 @@ class CanBackend(Backend):
             self.bus = bus
             self.channel_info = str(getattr(self.bus, "channel_info", channel))
             if record is not None:
-                from dexgrip.backends.can.recording import SessionRecorder
-
                 self._recorder = SessionRecorder(record)
             self._notifier = can.Notifier(self.bus, [_Receiver(self)], timeout=0.05)
             self.imu.start()

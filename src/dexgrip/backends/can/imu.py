@@ -306,7 +306,7 @@ class SerialImu(ImuSource):
         if self._thread is not None:
             return
         if isinstance(self.port, str):
-            try:
+            try:  # pyserial is optional (the serial extra)
                 import serial  # type: ignore[import-untyped]
             except ImportError as exc:
                 raise ImportError(SERIAL_HINT) from exc

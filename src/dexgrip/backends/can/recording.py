@@ -8,12 +8,11 @@
 * :func:`replay` re-sends a log's frames onto a bus (optionally only one direction, optionally
   with the original timing via ``can.MessageSync``), e.g. to feed the PC-side frames of a
   hardware run to a :class:`~dexgrip.backends.can.simulated_controller.SimulatedController`;
-* ``python -m dexgrip.backends.can.recording LOG`` prints the decoded log.
+* ``dexgrip hw decode LOG`` prints the decoded log.
 """
 
 from __future__ import annotations
 
-import argparse
 import copy
 import threading
 import time
@@ -162,26 +161,3 @@ def replay(
     finally:
         reader.stop()
     return sent
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Print a decoded session log."""
-    parser = argparse.ArgumentParser(
-        prog="python -m dexgrip.backends.can.recording", description="Decode a dexgrip CAN log."
-    )
-    parser.add_argument("log", type=Path, help=".blf or .asc file")
-    parser.add_argument("--limit", type=int, default=None, help="print at most this many frames")
-    args = parser.parse_args(argv)
-    rows = read_session(args.log)
-    for row in rows[: args.limit]:
-        sig = " ".join(f"{k}={v:g}" for k, v in row.signals.items())
-        print(
-            f"{row.timestamp:.6f} {'rx' if row.is_rx else 'tx'} 0x{row.frame_id:03X} "
-            f"{row.name:<20} {sig}"
-        )
-    print(f"{len(rows)} frames")
-    return 0
-
-
-if __name__ == "__main__":  # pragma: no cover
-    raise SystemExit(main())

@@ -38,7 +38,7 @@ releases any stop the PC's heartbeat does not hold.
 
 Command line::
 
-    python -m dexgrip.backends.can.simulated_controller --interface virtual --channel NAME
+    dexgrip hw sim-controller --interface virtual --channel NAME
 
 (a ``virtual`` channel only reaches buses in the same process; to serve another process use
 ``--interface socketcan --channel vcan0`` or ``--interface udp_multicast``).
@@ -46,7 +46,6 @@ Command line::
 
 from __future__ import annotations
 
-import argparse
 import logging
 import math
 import os
@@ -710,68 +709,3 @@ def _enum(kind: type[Any], value: float) -> Any:
         return kind(int(value))
     except ValueError:
         return kind(0) if 0 in kind._value2member_map_ else next(iter(kind))
-
-
-# --- command line ------------------------------------------------------------------------
-def main(argv: list[str] | None = None) -> int:
-    """Serve a simulated gripper on a CAN channel until interrupted (or ``--duration`` s)."""
-    parser = argparse.ArgumentParser(
-        prog="python -m dexgrip.backends.can.simulated_controller",
-        description="CECX controller stand-in: the MuJoCo gripper behind the dexgrip CAN contract.",
-    )
-    parser.add_argument("--interface", required=True, help="python-can interface, e.g. virtual")
-    parser.add_argument("--channel", required=True, help="python-can channel, e.g. vcan0")
-    parser.add_argument("--bitrate", type=int, default=None, help="bit/s (real interfaces)")
-    clock = parser.add_mutually_exclusive_group()
-    clock.add_argument("--lockstep", action="store_true", help="advance only on commands (default)")
-    clock.add_argument(
-        "--time-scale",
-        type=float,
-        default=None,
-        help="wall s per controller s: 1 = real time, 20 = 20x slower than real time",
-    )
-    parser.add_argument(
-        "--physics",
-        choices=("mujoco", "toy"),
-        default="mujoco",
-        help="mujoco: the MuJoCo gripper; toy: a kinematic stand-in (no MuJoCo, for smoke tests)",
-    )
-    parser.add_argument("--scene", default=None, help="MuJoCo scene name (default: the default)")
-    parser.add_argument("--duration", type=float, default=None, help="stop after this many s")
-    parser.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
-    args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING)
-
-    backend: Backend
-    if args.physics == "toy":
-        from dexgrip.backends.can.testing import ToyGripper
-
-        backend = ToyGripper()
-    else:
-        from dexgrip.backends.mujoco_backend import MujocoBackend  # the physics; imported only here
-
-        backend = MujocoBackend() if args.scene is None else MujocoBackend(scene=args.scene)
-    controller = SimulatedController(
-        backend,
-        interface=args.interface,
-        channel=args.channel,
-        bitrate=args.bitrate,
-        time_scale=args.time_scale,
-        own_backend=True,
-    )
-    done = threading.Event()
-    with controller:
-        print(
-            f"simulated controller on {args.interface}:{args.channel} "
-            f"({'lock-step' if args.time_scale is None else f'time scale {args.time_scale}'})",
-            flush=True,
-        )
-        try:
-            done.wait(args.duration)
-        except KeyboardInterrupt:
-            pass
-    return 0 if controller.error is None else 1
-
-
-if __name__ == "__main__":  # pragma: no cover
-    raise SystemExit(main())

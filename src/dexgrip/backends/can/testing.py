@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import threading
 import time
 import uuid
@@ -313,8 +314,6 @@ def soak(cycles: int, seed: int = 0, fault_rate: float = 0.1) -> dict[str, Any]:
     wire outside the limits (must be none), threads left behind, and ``mismatches``: faults whose
     outcome was not the documented one (must be empty). Raises nothing for a wrong outcome.
     """
-    import re
-
     rng = np.random.default_rng(seed)
     keys = sorted(SOAK_KEYS)
     expected = {c.key: c.error for c in FAULT_TABLE}
