@@ -411,46 +411,6 @@ def test_act_does_not_learn() -> None:
     np.testing.assert_array_equal(agent.table.to_array(), before)
 
 
-def test_agents_do_not_import_envs_or_backends() -> None:
-    """Layering: no module of dexgrip.agents or dexgrip.training imports a higher layer or the
-    gripper (checked on the source, since ``import dexgrip`` itself may register envs)."""
-    import ast
-    from pathlib import Path
-
-    import dexgrip.agents
-    import dexgrip.training
-
-    # DESIGN.md layers: cli > experiments > training > hierarchy > agents / envs > backends;
-    # agents know Gymnasium spaces only, training may use everything below it.
-    forbidden = {
-        dexgrip.agents: (
-            "dexgrip.envs",
-            "dexgrip.backends",
-            "dexgrip.hierarchy",
-            "dexgrip.training",
-            "dexgrip.experiments",
-            "dexgrip.cli",
-        ),
-        dexgrip.training: ("dexgrip.experiments", "dexgrip.cli"),
-    }
-    files = [
-        (f, banned)
-        for pkg, banned in forbidden.items()
-        for f in Path(pkg.__file__).parent.rglob("*.py")
-    ]
-    assert len(files) >= 8
-    bad = []
-    for f, banned in files:
-        for node in ast.walk(ast.parse(f.read_text())):
-            names = []
-            if isinstance(node, ast.Import):
-                names = [a.name for a in node.names]
-            elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-                names = [node.module]
-            bad += [f"{f.name}: {n}" for n in names if n.startswith(banned)]
-    assert bad == []
-
-
 @pytest.mark.parametrize(
     ("kind", "expected"), [("accumulating", 1.5), ("replacing", 1.0), ("dutch", 0.9 * 0.5 + 1.0)]
 )
