@@ -128,3 +128,6 @@ SKILLS: tuple[str, ...] = (
     "rotate_left",
     "lower",
 )
+
+#: Frame size (width, height) in pixels of the envs' ``rgb_array`` renders and ``dexgrip render``.
+VIDEO_SIZE: tuple[int, int] = (480, 360)

@@ -10,7 +10,7 @@ two ends (the optimal policy walks to the nearer end); the 4-state chain rewards
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any, ClassVar
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -21,7 +21,7 @@ __all__ = ["ChainWalk"]
 LEFT, RIGHT = 0, 1
 
 
-class ChainWalk(gym.Env[np.ndarray, int]):
+class ChainWalk(gym.Env[np.ndarray, np.int64]):
     """Chain walk with a ``Box(0, n - 1, (1,))`` observation (the 0-based state index).
 
     Args:
@@ -34,7 +34,8 @@ class ChainWalk(gym.Env[np.ndarray, int]):
     Reward ``r(s)`` is paid for the state the step starts in.
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": []}
+    # not a ClassVar: gymnasium.Env declares metadata an instance variable
+    metadata: dict[str, Any] = {"render_modes": []}  # noqa: RUF012
 
     def __init__(
         self,
@@ -86,7 +87,9 @@ class ChainWalk(gym.Env[np.ndarray, int]):
         self._t = 0
         return self._obs(), {}
 
-    def step(self, action: int) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+    def step(
+        self, action: int | np.integer
+    ) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if not self.action_space.contains(action):
             raise ValueError(f"invalid action {action!r}")
         reward = float(self.rewards[self._s])

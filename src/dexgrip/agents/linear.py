@@ -298,7 +298,7 @@ class LinearSarsaLambda(LinearAgent):
             a = z.active
             self._flat[a] += alpha * delta * z.z[a]
             z.scale(gl)
-        if done or a2 is None:
+        if done or a2 is None or val2 is None:  # a2 and val2 are None together (terminated)
             return None
         self._idx, self._val, self._action = idx2, val2, a2
         return a2

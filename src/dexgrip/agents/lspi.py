@@ -82,7 +82,11 @@ def collect_samples(
         def policy(_: np.ndarray) -> int:
             return int(env.action_space.sample())
 
-    obs_l, act_l, rew_l, nxt_l, term_l = [], [], [], [], []
+    obs_l: list[np.ndarray] = []
+    act_l: list[int] = []
+    rew_l: list[float] = []
+    nxt_l: list[np.ndarray] = []
+    term_l: list[bool] = []
     obs, _ = env.reset(seed=seed)
     steps = 0
     while len(act_l) < n_samples:
@@ -173,7 +177,8 @@ def lstdq(
     rows, cols_, vals = rows[nz], cols_[nz], vals[nz]
     b = np.bincount(li.ravel(), weights=(val * rewards[:, None]).ravel(), minlength=k)
     if k <= dense_limit:
-        a_mat = np.bincount(rows * k + cols_, weights=vals, minlength=k * k).reshape(k, k)
+        counts = np.bincount(rows * k + cols_, weights=vals, minlength=k * k)
+        a_mat = counts.reshape(k, k).astype(np.float64, copy=False)  # float64 already (weights)
         a_mat[np.diag_indices(k)] += reg
         try:
             w_c = np.linalg.solve(a_mat, b)

@@ -41,7 +41,7 @@ FORMAT_VERSION = 1
 _META_KEY = "__metadata__"
 _REQUIRED = ("format", "format_version", "algorithm", "dexgrip_version")
 #: The JSON type of each metadata entry (where present).
-_META_TYPES: dict[str, type | tuple[type, ...]] = {
+_META_TYPES: dict[str, type] = {
     "format_version": int,
     "algorithm": str,
     "dexgrip_version": str,
@@ -94,7 +94,8 @@ def write_agent_file(
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "wb") as fh:
-            np.savez(fh, **{_META_KEY: blob}, **arrays)
+            payload: dict[str, Any] = {_META_KEY: blob, **arrays}
+            np.savez(fh, **payload)
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)

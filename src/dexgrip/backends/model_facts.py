@@ -15,6 +15,7 @@ from dataclasses import dataclass, fields
 
 import mujoco
 import numpy as np
+from numpy.typing import ArrayLike
 
 from dexgrip import constants as C
 from dexgrip._paths import model_path
@@ -38,7 +39,7 @@ class Fact:
     source: str
 
 
-def _one(values: Iterable[object]) -> Value:
+def _one(values: Iterable[ArrayLike]) -> Value:
     """The common value of items that must be equal (all fingers, all actors).
 
     A vector value comes back as a tuple; items that differ raise, since the table has one

@@ -14,6 +14,7 @@ from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from dexgrip.backends.sensors import SENSOR_PROFILES
 from dexgrip.constants import N_ACTORS
@@ -101,9 +102,7 @@ class PhysicsRanges:
             tip_friction=float(u("tip_friction")),
             tip_torsion=float(u("tip_torsion")),
             ball_mass=float(u("ball_mass")),
-            ball_com_offset=tuple(
-                float(v) for v in rng.uniform(-self.ball_com_offset, self.ball_com_offset, 3)
-            ),
+            ball_com_offset=_xyz(rng.uniform(-self.ball_com_offset, self.ball_com_offset, 3)),
             ball_radius=float(u("ball_radius")),
             actuator_stiffness=tuple(float(v) for v in u("actuator_stiffness", N_ACTORS)),
             actuator_force=tuple(float(v) for v in u("actuator_force", N_ACTORS)),
@@ -119,7 +118,8 @@ class PhysicsRanges:
 
     def only(self, name: str, value: float | Interval) -> PhysicsRanges:
         """The nominal model except ``name``, set to ``value`` (a one-at-a-time perturbation)."""
-        return replace(NOMINAL, **{name: value})
+        change: dict[str, Any] = {name: value}
+        return replace(NOMINAL, **change)
 
     def to_dict(self) -> dict[str, Any]:
         return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
@@ -133,7 +133,15 @@ class PhysicsRanges:
             raise ValueError(
                 f"unknown randomisation keys {sorted(unknown)}; known: {sorted(known)}"
             )
-        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items()})
+        values: dict[str, Any] = {
+            k: tuple(v) if isinstance(v, list) else v for k, v in data.items()
+        }
+        return cls(**values)
+
+
+def _xyz(values: NDArray[np.float64]) -> tuple[float, float, float]:
+    x, y, z = (float(v) for v in values)
+    return (x, y, z)
 
 
 @dataclass(frozen=True)

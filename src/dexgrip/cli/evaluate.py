@@ -195,7 +195,7 @@ def _evaluate_orient(args: argparse.Namespace) -> dict:
 
     from dexgrip.training.hierarchical import evaluate_orient
 
-    world = {"randomize": True} if args.randomize else {}
+    world: dict[str, Any] = {"randomize": True} if args.randomize else {}
     if args.sensors is not None:
         world["sensors"] = args.sensors
     env, agent, options, agent_path = open_policy(

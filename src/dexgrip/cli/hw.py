@@ -34,6 +34,8 @@ EPILOG = """examples:
   dexgrip hw fault-table --write docs/can_protocol.md
 """
 
+MM_PER_M = 1000.0
+
 #: Largest ``hw jog --deg``, degrees: a jog is a small test move, not a way around the limits.
 JOG_MAX_DEG = 10.0
 
@@ -215,10 +217,10 @@ def open_backend(args: argparse.Namespace) -> Iterator[Any]:
 
 
 def _describe(state: Any) -> list[str]:
-    from dexgrip.constants import ACTOR_NAMES
+    from dexgrip.constants import ACTOR_NAMES, ACTORS_PER_FINGER, N_FINGERS
 
     deg = [math.degrees(v) for v in state.actor_positions]
-    lines = [f"height {state.ball_height * 1000:.1f} mm (IR sensor)"]
+    lines = [f"height {state.ball_height * MM_PER_M:.1f} mm (IR sensor)"]
     if all(math.isfinite(v) for v in state.ball_euler):
         r, p, y = (math.degrees(v) for v in state.ball_euler)
         lines.append(f"IMU roll {r:.1f} pitch {p:.1f} yaw {y:.1f} deg")
@@ -227,13 +229,12 @@ def _describe(state: Any) -> list[str]:
     if state.faults:
         from dexgrip.backends.can.protocol import Fault
 
-        names = "+".join(f.name for f in Fault if f.name and state.faults & f)
-        lines.append(f"controller faults: {names}")
-    for f in range(4):
-        names = ACTOR_NAMES[3 * f : 3 * f + 3]
+        faults = "+".join(f.name for f in Fault if f.name and state.faults & f)
+        lines.append(f"controller faults: {faults}")
+    for f in range(N_FINGERS):
+        span = slice(ACTORS_PER_FINGER * f, ACTORS_PER_FINGER * (f + 1))
         cells = ", ".join(
-            f"{n.split('_')[1]} {d:6.1f}"
-            for n, d in zip(names, deg[3 * f : 3 * f + 3], strict=True)
+            f"{n.split('_')[1]} {d:6.1f}" for n, d in zip(ACTOR_NAMES[span], deg[span], strict=True)
         )
         lines.append(f"finger {f + 1}: {cells} deg")
     return lines

@@ -143,7 +143,7 @@ def _task_env_and_policy(args: argparse.Namespace, kind: str) -> tuple[Any, Any]
         policy = (
             RulePolicy(source)
             if kind == "rule"
-            else RandomActions(ORIENT_ACTION_SPACE.n, args.seed)
+            else RandomActions(int(ORIENT_ACTION_SPACE.n), args.seed)
         )
     folder = None if options is None else str(options)  # a path keeps the spec serialisable
     return make_orient_env(folder, orient, **_world(args)), policy

@@ -7,6 +7,9 @@ from pathlib import Path
 from typing import Any
 
 from dexgrip.cli._common import CliError, echo, positive_int, seed_int, skill_name
+from dexgrip.constants import VIDEO_SIZE
+
+MS_PER_S = 1000.0
 
 EPILOG = """examples:
   dexgrip render --skill rotate_right --steps 40 --out rr.mp4     # hand-coded gait
@@ -37,8 +40,8 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--start", choices=("rest", "grasp"), default=None, help="start posture")
     p.add_argument("--seed", type=seed_int, default=0, help="seed of the start")
-    p.add_argument("--width", type=positive_int, default=480)
-    p.add_argument("--height", type=positive_int, default=360)
+    p.add_argument("--width", type=positive_int, default=VIDEO_SIZE[0], help="pixels")
+    p.add_argument("--height", type=positive_int, default=VIDEO_SIZE[1], help="pixels")
     p.add_argument("--camera", default=None, help="a camera of the scene (default: free)")
     p.add_argument("--fps", type=positive_int, default=None, help="default: 1 / control period")
     p.add_argument("--force", action="store_true", help="overwrite --out")
@@ -92,7 +95,7 @@ def cmd_render(args: argparse.Namespace) -> int:
     tmp = args.out.with_name(f".{args.out.stem}.tmp{suffix}")
     try:
         if suffix == ".gif":
-            imageio.mimsave(tmp, frames, duration=1000.0 / fps, loop=0)
+            imageio.mimsave(tmp, frames, duration=MS_PER_S / fps, loop=0)  # ms per frame
         else:
             try:
                 imageio.mimsave(tmp, frames, fps=fps, macro_block_size=1)

@@ -137,7 +137,7 @@ def seeded_curve_rows(
 ) -> list[dict[str, Any]]:
     """CSV rows of every ``fn(spec, variant, seed, *job_args)`` (each agent spec, variant and
     seed one job of :func:`run_jobs`), in that order."""
-    jobs = [
+    jobs: list[tuple[Any, ...]] = [
         (spec, variant, int(seed), *job_args)
         for variant in variants
         for spec in specs

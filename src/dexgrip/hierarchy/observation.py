@@ -147,9 +147,9 @@ class HighLevelObserver:
             level = "medium"
         # the bands widen only for a ball that stays held: a success needs the goal entered
         # margin-deep with the ball in the hand, not kept from a moment it lay on the seat
-        kept = previous is not None and previous.held and level != "down"
-        was_top = kept and previous.on_top
-        was_ok = kept and previous.orientation == "top_ok"
+        kept = previous if previous is not None and previous.held and level != "down" else None
+        was_top = kept is not None and kept.on_top
+        was_ok = kept is not None and kept.orientation == "top_ok"
         top_band = self.top_tolerance if was_top else self.top_tolerance - self.margin
         ok_band = self.heading_tolerance if was_ok else self.heading_tolerance - self.margin
         # the goal is entered only margin-deep in both bands: a twist from top_cw that tilts
@@ -168,10 +168,10 @@ class HighLevelObserver:
                 and previous is not None
                 and previous.orientation.startswith("q")
             ):
-                kept = int(previous.orientation[1])
-                centre = 90.0 * (kept % 4)  # the azimuth quadrant ``kept`` faces
+                before = int(previous.orientation[1])
+                centre = 90.0 * (before % 4)  # the azimuth quadrant ``before`` faces
                 if abs(_wrap(azimuth - centre)) < 45.0 + self.quadrant_margin:
-                    quadrant = kept
+                    quadrant = before
             orientation = f"q{quadrant}_{'high' if elevation >= 0 else 'low'}"
         return HighLevelState(level, orientation, elevation, azimuth, heading_error)
 

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import os
-from typing import Any, ClassVar
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -17,7 +17,7 @@ from dexgrip.backends.randomization import (
     require_randomizable,
 )
 from dexgrip.backends.sensors import SensorProfile
-from dexgrip.constants import N_ACTORS, SKILLS
+from dexgrip.constants import N_ACTORS, SKILLS, VIDEO_SIZE
 from dexgrip.envs.actions import pair_to_action
 from dexgrip.envs.levels import N_LEVELS
 from dexgrip.envs.skill_env import SkillEnv, own_backend
@@ -131,7 +131,8 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
     * v0: initial version.
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 5}
+    # not a ClassVar: gymnasium.Env declares metadata an instance variable
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 5}  # noqa: RUF012
 
     def __init__(
         self,
@@ -281,7 +282,7 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
     def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":
             return None
-        return self.backend.render(480, 360)
+        return self.backend.render(*VIDEO_SIZE)
 
     def close(self) -> None:
         for env in self.skill_envs:
@@ -322,10 +323,10 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
                 break
         if option.home_at_end and hl.held and not (ended or at_home or self._done(hl, info)):
             for _ in range(N_ACTORS * (N_LEVELS - 1)):  # each homing step is >= 1 level closer
-                action = homing_action(info["levels"], self.home_levels, env.mapping.deltas)
-                if action is None:
+                homing = homing_action(info["levels"], self.home_levels, env.mapping.deltas)
+                if homing is None:
                     break
-                _, _, terminated, _, info = env.step(action)
+                _, _, terminated, _, info = env.step(homing)
                 steps += 1
                 hl = self._hl = self._observe(info["height"], info["ball_euler"], info["gyro"])
                 fell = fell or bool(info["dropped"])

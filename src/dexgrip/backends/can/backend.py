@@ -45,6 +45,7 @@ from dexgrip.backends.base import Backend, GripperState, HardwareError
 from dexgrip.backends.can.imu import CanBusImu, ImuSample, ImuSource, NoImu
 from dexgrip.backends.can.postures import model_postures
 from dexgrip.backends.can.protocol import (
+    AGE_SCALE,
     COUNTER_NONE,
     FINGER_FEEDBACK_IDS,
     HARDWARE_FAULTS,
@@ -63,6 +64,7 @@ from dexgrip.backends.can.protocol import (
     Mode,
     ProtocolError,
     counter_next,
+    enum_member,
     rolling_next,
 )
 from dexgrip.backends.can.recording import SessionRecorder
@@ -77,6 +79,8 @@ log = logging.getLogger(__name__)
 DEFAULT_ACTOR_LOW = tuple(math.radians(d) for d in (-14.0, -16.0, 0.0)) * N_FINGERS
 DEFAULT_ACTOR_HIGH = tuple(math.radians(d) for d in (14.0, 16.0, 56.0)) * N_FINGERS
 
+#: CommandAge is sent rounded to AGE_SCALE: a command is in force from one period less this.
+_AGE_ROUNDING = AGE_SCALE / 2
 _NOT_ACTIVE_STATES = (ControllerState.BOOT, ControllerState.READY, ControllerState.RESETTING)
 _HOLDING_STATES = (ControllerState.HOLD, ControllerState.FAULT, ControllerState.ESTOP)
 
@@ -269,7 +273,7 @@ class CanBackend(Backend):
         self.imu: ImuSource = CanBusImu() if imu is None else imu
         self._bus_imu = self.imu if isinstance(self.imu, CanBusImu) else None
 
-        self._recorder: can.Listener | None = None
+        self._recorder: SessionRecorder | None = None
         self._notifier: can.Notifier | None = None
         self._hb_thread: threading.Thread | None = None
         self._hb_stop = threading.Event()
@@ -600,10 +604,14 @@ class CanBackend(Backend):
                 now = time.monotonic()
                 st = self._status
                 self._raise_if_hardware_fault()
-                echoed = st is not None and int(st["CounterEcho"]) == counter
-                if echoed:
-                    self._raise_if_controller_holds(st)
-                if echoed and float(st["CommandAge"]) >= cfg.control_period - 5e-4:
+                # the status, if it echoes this command's counter
+                echoing = st if st is not None and int(st["CounterEcho"]) == counter else None
+                if echoing is not None:
+                    self._raise_if_controller_holds(echoing)
+                if (
+                    echoing is not None
+                    and float(echoing["CommandAge"]) >= cfg.control_period - _AGE_ROUNDING
+                ):
                     burst = self._bursts
                     missing = [
                         f
@@ -644,7 +652,7 @@ class CanBackend(Backend):
                         f"{self._clock() - self._status_time:.3f} s (limit "
                         f"{cfg.feedback_timeout} s); is the controller running?"
                     )
-                if not echoed and now - start > cfg.echo_timeout:
+                if echoing is None and now - start > cfg.echo_timeout:
                     echo = None if st is None else int(st["CounterEcho"])
                     raise HardwareError(
                         f"controller stopped echoing the command counter: sent {counter}, "
@@ -732,15 +740,16 @@ class CanBackend(Backend):
             except HardwareError as exc:
                 log.warning("emergency stop frame not sent: %s", exc)
             self._estop_counter = rolling_next(self._estop_counter)
-            with self._cond:
-                ok = self._cond.wait_for(
-                    lambda t=sent_at: (
-                        self._status_time > t
-                        and self._status is not None
-                        and int(self._status["State"]) == ControllerState.ESTOP
-                    ),
-                    timeout=cfg.estop_retry,
+
+            def stopped(t: float = sent_at) -> bool:
+                return (
+                    self._status_time > t
+                    and self._status is not None
+                    and int(self._status["State"]) == ControllerState.ESTOP
                 )
+
+            with self._cond:
+                ok = self._cond.wait_for(stopped, timeout=cfg.estop_retry)
             if ok:
                 self.stats["estop_frames"] += frames
                 return
@@ -775,7 +784,9 @@ class CanBackend(Backend):
                 int(st["State"]) == ControllerState.ESTOP
                 or bool(int(st["Faults"]) & Fault.EMERGENCY_STOP)
             )
-            ctrl_source = EStopSource.NONE if st is None else _enum(EStopSource, st["StopSource"])
+            ctrl_source = (
+                EStopSource.NONE if st is None else enum_member(EStopSource, st["StopSource"])
+            )
         if self.safety.state is not Safety.ESTOP and not ctrl_stopped:
             return
         source = ctrl_source if ctrl_stopped else self.safety.stop_source
@@ -802,16 +813,17 @@ class CanBackend(Backend):
                     )
                 )
                 self._estop_counter = rolling_next(self._estop_counter)
-                with self._cond:
-                    ok = self._cond.wait_for(
-                        lambda t=sent_at: (
-                            self._status_time > t
-                            and self._status is not None
-                            and int(self._status["State"]) == ControllerState.READY
-                            and not int(self._status["Faults"]) & Fault.EMERGENCY_STOP
-                        ),
-                        timeout=0.1,
+
+                def released(t: float = sent_at) -> bool:
+                    return (
+                        self._status_time > t
+                        and self._status is not None
+                        and int(self._status["State"]) == ControllerState.READY
+                        and not int(self._status["Faults"]) & Fault.EMERGENCY_STOP
                     )
+
+                with self._cond:
+                    ok = self._cond.wait_for(released, timeout=0.1)
                 if ok:
                     break
                 if time.monotonic() - start >= timeout:
@@ -959,7 +971,7 @@ class CanBackend(Backend):
                 self._status = s
                 self._status_time = now
                 if int(s["State"]) == ControllerState.ESTOP:
-                    src = _enum(EStopSource, s["StopSource"])
+                    src = enum_member(EStopSource, s["StopSource"])
                     self._latch_stop(f"emergency stop latched in the controller ({src.name})", src)
             elif fid == FrameId.CONTROLLER_HEARTBEAT:
                 self._on_controller_heartbeat(s)
@@ -967,7 +979,7 @@ class CanBackend(Backend):
                 self._ctrl_heartbeat_time = now
             elif fid == FrameId.EMERGENCY_STOP:
                 if int(s["Action"]) == EStopAction.STOP:
-                    src = _enum(EStopSource, s["Source"])
+                    src = enum_member(EStopSource, s["Source"])
                     why = _name(EStopReason, s["Reason"])
                     self._latch_stop(f"emergency stop from the {src.name.lower()} ({why})", src)
             elif self._bus_imu is not None and fid in _IMU_HANDLERS:
@@ -1242,13 +1254,6 @@ def _why(exc: BaseException) -> str:
     if isinstance(exc, KeyboardInterrupt):
         return "interrupted (KeyboardInterrupt)"
     return str(exc) or type(exc).__name__
-
-
-def _enum(kind: type[Any], value: float) -> Any:
-    try:
-        return kind(int(value))
-    except ValueError:
-        return kind(0) if 0 in kind._value2member_map_ else next(iter(kind))
 
 
 def _imu_quat(imu: CanBusImu, s: dict[str, float], now: float) -> None:

@@ -298,7 +298,8 @@ class _Session:
         st = [r for r in recs if r.frame.frame_id == FrameId.CONTROLLER_STATUS]
         gap = max(np.diff([r.t for r in st]), default=np.inf) if len(st) > 1 else np.inf
         # judge whole bursts only: the window may open in the middle of one
-        order_ok, fingers, started = True, set(), False
+        order_ok, started = True, False
+        fingers: set[int] = set()
         for r in recs:
             if r.frame.frame_id == FrameId.CONTROLLER_STATUS:
                 if started and len(fingers) != N_FINGERS:
@@ -470,7 +471,7 @@ class _Session:
             _is_status(
                 lambda s: (
                     int(s["State"]) == ControllerState.HOLD
-                    and int(s["Faults"]) & Fault.COMMAND_WATCHDOG
+                    and bool(int(s["Faults"]) & Fault.COMMAND_WATCHDOG)
                 )
             ),
             COMMAND_TIMEOUT + _SLACK,
@@ -501,7 +502,7 @@ class _Session:
                 _is_status(
                     lambda s: (
                         int(s["State"]) == ControllerState.HOLD
-                        and int(s["Faults"]) & Fault.HEARTBEAT_WATCHDOG
+                        and bool(int(s["Faults"]) & Fault.HEARTBEAT_WATCHDOG)
                     )
                 ),
                 0.1,
@@ -527,7 +528,7 @@ class _Session:
                 lambda s: (
                     int(s["State"]) == ControllerState.ESTOP
                     and int(s["StopSource"]) == EStopSource.PC
-                    and int(s["Faults"]) & Fault.EMERGENCY_STOP
+                    and bool(int(s["Faults"]) & Fault.EMERGENCY_STOP)
                 )
             ),
             STATE_CHANGE_MAX,

@@ -26,6 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 from dexgrip.backends.base import HardwareError
 from dexgrip.rotations import euler_to_quat, quat_to_euler
 
+MS_PER_S = 1000.0
 SERIAL_HINT = 'SerialImu needs pyserial: pip install "dexgrip[serial]"'
 
 
@@ -63,9 +64,12 @@ def make_sample(
     device_time: float | None = None,
 ) -> ImuSample:
     """An :class:`ImuSample` from a quaternion and/or Euler angles (the missing one is derived)."""
-    if quat is None and euler is None:
+    if quat is not None:
+        q = np.asarray(quat, dtype=np.float64)
+    elif euler is not None:
+        q = euler_to_quat(euler)
+    else:
         raise ValueError("an IMU sample needs a quaternion or Euler angles")
-    q = euler_to_quat(euler) if quat is None else np.asarray(quat, dtype=np.float64)
     q = q / np.linalg.norm(q)
     e = quat_to_euler(q) if euler is None else np.asarray(euler, dtype=np.float64)
     return ImuSample(
@@ -264,7 +268,7 @@ def parse_imu_line(line: str | bytes, time_s: float, degrees: bool = True) -> Im
         gyro=gyro,
         accel=accel,
         time_s=time_s,
-        device_time=None if device_ms is None else device_ms / 1000.0,
+        device_time=None if device_ms is None else device_ms / MS_PER_S,
     )
 
 
@@ -307,7 +311,7 @@ class SerialImu(ImuSource):
             return
         if isinstance(self.port, str):
             try:  # pyserial is optional (the serial extra)
-                import serial  # type: ignore[import-untyped]
+                import serial
             except ImportError as exc:
                 raise ImportError(SERIAL_HINT) from exc
             try:

@@ -13,7 +13,7 @@ import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar, cast
 
 import can
 import cantools
@@ -228,6 +228,18 @@ def parse_version(version: str | None) -> tuple[int, int]:
     return int(match.group(1)), int(match.group(2))
 
 
+_E = TypeVar("_E", bound=enum.IntEnum)
+
+
+def enum_member(kind: type[_E], value: float) -> _E:
+    """The member of ``kind`` for a decoded signal value; an unknown value reads as the member
+    0 (or the first member where 0 is none), never an exception."""
+    try:
+        return kind(int(value))
+    except ValueError:
+        return kind(0) if 0 in kind._value2member_map_ else next(iter(kind))
+
+
 def load_database(path: str | Path | None = None) -> Database:
     """Load the DBC (the shipped one by default) and check it speaks :data:`PROTOCOL_VERSION`.
 
@@ -237,6 +249,8 @@ def load_database(path: str | Path | None = None) -> Database:
     if not path.is_file():
         raise FileNotFoundError(f"DBC file {path} not found; reinstall dexgrip")
     db = cantools.database.load_file(str(path), database_format="dbc")
+    if not isinstance(db, Database):  # pragma: no cover - a DBC file loads as a CAN database
+        raise ProtocolError(f"{path} is not a CAN database")
     major, minor = parse_version(db.version)
     if major != PROTOCOL_VERSION[0]:
         raise ProtocolError(
@@ -309,7 +323,11 @@ class Codec:
             signals = spec.decode(data, decode_choices=False, scaling=True)
         except (cantools.database.DecodeError, ValueError) as exc:  # pragma: no cover - length ok
             raise MalformedFrame(f"{spec.name}: {exc}") from exc
-        return Decoded(FrameId(msg.arbitration_id), dict(signals), float(msg.timestamp))
+        if not isinstance(signals, dict):  # pragma: no cover - multiplexed frames only
+            raise MalformedFrame(f"{spec.name}: not a plain frame")
+        # decode_choices=False: every value is a number (enums as ints)
+        values = cast(dict[str, float], signals)
+        return Decoded(FrameId(msg.arbitration_id), dict(values), float(msg.timestamp))
 
     def frame_length(self, frame_id: FrameId) -> int:
         """DLC of a frame, bytes."""

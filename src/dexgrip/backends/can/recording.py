@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import can
+from can.io.generic import MessageWriter
 
 from dexgrip.backends.can.protocol import FRAME_NAMES, Codec, FrameId, ProtocolError
 
@@ -40,7 +41,7 @@ class SessionRecorder:
         self.path = Path(path)
         _check_suffix(self.path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._writer = can.Logger(str(self.path))
+        self._writer: MessageWriter | None = can.Logger(str(self.path))
         self._lock = threading.Lock()
         self._last_time = 0.0
         self.count = 0

@@ -79,6 +79,7 @@ from dexgrip.backends.can.protocol import (
     PcState,
     ProtocolError,
     ResetFlag,
+    enum_member,
     rolling_next,
 )
 from dexgrip.constants import ACTORS_PER_FINGER, N_ACTORS, N_FINGERS, POSTURES
@@ -592,7 +593,9 @@ class SimulatedController:
         s = frame.signals
         action = int(s["Action"])
         if action == EStopAction.STOP:
-            self._latch_estop(_enum(EStopSource, s["Source"]), _enum(EStopReason, s["Reason"]))
+            self._latch_estop(
+                enum_member(EStopSource, s["Source"]), enum_member(EStopReason, s["Reason"])
+            )
         elif action == EStopAction.RESET and self.state == ControllerState.ESTOP:
             if int(s["Source"]) == EStopSource.PC and self.estop_source == EStopSource.PC:
                 self._release_estop()
@@ -702,10 +705,3 @@ class SimulatedController:
 def _new_boot_id() -> int:
     """A boot id 1..65535 (from the OS's entropy: a controller has no seed to inject)."""
     return int.from_bytes(os.urandom(2), "little") % 65535 + 1
-
-
-def _enum(kind: type[Any], value: float) -> Any:
-    try:
-        return kind(int(value))
-    except ValueError:
-        return kind(0) if 0 in kind._value2member_map_ else next(iter(kind))
