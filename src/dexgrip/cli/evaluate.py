@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 from dexgrip.cli._common import CliError, echo, positive_int, require_file, seed_int, skill_name
+
+# the layers below are imported inside the commands: startup time (see dexgrip.cli)
 
 EPILOG = """examples:
   dexgrip evaluate runs/20260101-120000 --episodes 200
@@ -113,7 +116,6 @@ def make_policy_env(
     option_set: Any, orient: Any, start: str | None = None, **env_kwargs: Any
 ) -> Any:
     """The run's high-level env over ``option_set`` (``start`` overrides the run's)."""
-    from dataclasses import replace
 
     from dexgrip.training.hierarchical import make_orient_env
 
@@ -160,7 +162,6 @@ def _evaluate_skill(args: argparse.Namespace) -> dict:
     Only the record's start settings are read (``max_steps``, ``task_prob``,
     ``task_options``), so a record from another version with other keys still works; an
     agent without a record (a copy in an options folder) gets the pipeline's defaults."""
-    from dataclasses import replace
 
     from dexgrip.cli._common import load_skill_policy, skill_record
     from dexgrip.training.skills import default_config, evaluate_skill, evaluation_starts

@@ -16,11 +16,19 @@ import itertools
 import logging
 import math
 import os
+import threading
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
+import numpy as np
+
+from dexgrip._atomic import replace_marked
 from dexgrip.cli._common import CliError, echo, positive_int, seed_int, skill_name
+from dexgrip.constants import ACTOR_NAMES, ACTORS_PER_FINGER, DEFAULT_SCENE, N_FINGERS, actor_index
+
+# the layers below are imported inside the commands: startup time (see dexgrip.cli)
 
 EPILOG = """examples:
   dexgrip hw check --interface socketcan --channel can0
@@ -144,7 +152,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         description="Print the posture table (or replace it in DOC between its markers, e.g. "
         "--write docs/can_protocol.md).",
     )
-    t.add_argument("--scene", default=None, help="model scene (default: the default scene)")
+    t.add_argument("--scene", default=DEFAULT_SCENE, help=f"model scene ({DEFAULT_SCENE})")
     t.add_argument("--write", default=None, metavar="DOC", help="replace the table in DOC")
     t.set_defaults(func=cmd_postures)
 
@@ -217,7 +225,6 @@ def open_backend(args: argparse.Namespace) -> Iterator[Any]:
 
 
 def _describe(state: Any) -> list[str]:
-    from dexgrip.constants import ACTOR_NAMES, ACTORS_PER_FINGER, N_FINGERS
 
     deg = [math.degrees(v) for v in state.actor_positions]
     lines = [f"height {state.ball_height * MM_PER_M:.1f} mm (IR sensor)"]
@@ -271,9 +278,6 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 def cmd_jog(args: argparse.Namespace) -> int:
     """Move one actor's target by ``--deg`` and hold it for ``--periods``."""
-    import numpy as np
-
-    from dexgrip.constants import actor_index
 
     if not math.isfinite(args.deg) or abs(args.deg) > JOG_MAX_DEG:
         raise CliError(
@@ -304,7 +308,6 @@ def cmd_jog(args: argparse.Namespace) -> int:
 
 def cmd_run(args: argparse.Namespace) -> int:
     """Run a policy on the gripper (greedy, no learning)."""
-    import gymnasium as gym
 
     # a bad agent or options file fails before the bus is opened
     if args.skill is not None:
@@ -405,7 +408,6 @@ def cmd_conformance(args: argparse.Namespace) -> int:
 
 def cmd_sim_controller(args: argparse.Namespace) -> int:
     """Serve a simulated gripper on a CAN channel until interrupted (or ``--duration`` s)."""
-    import threading
 
     from dexgrip.backends.base import Backend
     from dexgrip.backends.can import SimulatedController
@@ -458,7 +460,6 @@ def _print_or_write(table: str, doc: str | None, begin: str, end: str) -> int:
     if doc is None:
         echo(table)
         return 0
-    from dexgrip._atomic import replace_marked
 
     replace_marked(doc, begin, end, table)
     return 0
@@ -467,9 +468,8 @@ def _print_or_write(table: str, doc: str | None, begin: str, end: str) -> int:
 def cmd_postures(args: argparse.Namespace) -> int:
     """Print the posture table (paste it between the markers in docs/can_protocol.md)."""
     from dexgrip.backends.can import postures
-    from dexgrip.constants import DEFAULT_SCENE
 
-    table = postures.markdown_table(postures.model_postures(args.scene or DEFAULT_SCENE))
+    table = postures.markdown_table(postures.model_postures(args.scene))
     return _print_or_write(table, args.write, postures.TABLE_BEGIN, postures.TABLE_END)
 
 

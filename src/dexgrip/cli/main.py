@@ -54,6 +54,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _errors() -> tuple[type[BaseException], ...]:
+    # imported here, not at the top: startup time (see dexgrip.cli)
     from dexgrip.agents import AgentFileError
     from dexgrip.backends import HardwareError
     from dexgrip.hierarchy import OptionSetError

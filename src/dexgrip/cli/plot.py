@@ -6,6 +6,9 @@ import argparse
 from pathlib import Path
 
 from dexgrip.cli._common import CliError, echo, positive_int
+from dexgrip.constants import SKILLS
+
+# the layers below are imported inside the commands: startup time (see dexgrip.cli)
 
 EPILOG = """examples:
   dexgrip plot runs/a                       # into runs/a/plots
@@ -32,7 +35,6 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
 
 
 def _skill_csvs(run: Path) -> dict[str, Path]:
-    from dexgrip.constants import SKILLS
 
     found = {}
     for folder in (run / "skills", run):

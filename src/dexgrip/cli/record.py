@@ -7,7 +7,11 @@ import os
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
+
 from dexgrip.cli._common import CliError, echo, positive_int, seed_int, skill_name
+
+# the layers below are imported inside the commands: startup time (see dexgrip.cli)
 
 EPILOG = """examples:
   dexgrip record --skill rotate_right --steps 10000              # the hand-coded gait
@@ -104,7 +108,6 @@ def _world(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def _skill_env_and_policy(args: argparse.Namespace, kind: str) -> tuple[Any, Any]:
-    import gymnasium as gym
 
     from dexgrip.cli._common import load_skill_policy
     from dexgrip.envs.actions import N_ACTIONS

@@ -6,8 +6,12 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
+
 from dexgrip.cli._common import CliError, echo, positive_int, seed_int, skill_name
 from dexgrip.constants import VIDEO_SIZE
+
+# the layers below are imported inside the commands: startup time (see dexgrip.cli)
 
 MS_PER_S = 1000.0
 
@@ -111,7 +115,6 @@ def cmd_render(args: argparse.Namespace) -> int:
 
 
 def _skill_episode(args: argparse.Namespace, backend: Any) -> str:
-    import gymnasium as gym
 
     from dexgrip.cli._common import load_skill_policy
     from dexgrip.training.skills import skill_observation

@@ -5,7 +5,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from dexgrip._atomic import atomic_write_csv, atomic_write_text
 from dexgrip.cli._common import CliError, add_output_flags, echo, nonneg_int, positive_int
+
+# the layers below are imported inside the commands: startup time (see dexgrip.cli)
 
 EPILOG = """examples:
   dexgrip robustness                          # the hand-coded gaits
@@ -61,7 +64,6 @@ def cmd_robustness(args: argparse.Namespace) -> int:
     """``dexgrip robustness``."""
     from tqdm.auto import tqdm
 
-    from dexgrip._atomic import atomic_write_csv, atomic_write_text
     from dexgrip.training.robustness import (
         ROBUSTNESS_COLUMNS,
         conditions,

@@ -3,13 +3,19 @@
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import itertools
 import json
 import time
+from concurrent.futures import as_completed
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 from dexgrip.cli._common import CliError, add_output_flags, echo, nonneg_int, positive_int
+from dexgrip.constants import SKILLS
+
+# the layers below are imported inside the commands: startup time (see dexgrip.cli)
 
 EPILOG = """examples:
   dexgrip sweep --skill rotate_right --agents QLearning,SarsaLambda \\
@@ -129,7 +135,6 @@ def _spec(args: argparse.Namespace) -> dict[str, Any]:
 
 def trials_of(spec: dict[str, Any]) -> list[dict[str, Any]]:
     """Every combination (agents x grid x seeds) as a dict of settings, validated."""
-    from dexgrip.constants import SKILLS
     from dexgrip.training.config import ConfigError, resolve
 
     keys = sorted(spec["grid"])
@@ -183,7 +188,6 @@ def _layer(trial: dict[str, Any], spec: dict[str, Any]) -> dict[str, Any]:
 
 def run_trial(trial: dict[str, Any], spec: dict[str, Any], folder: str) -> dict[str, Any]:
     """One trial into ``folder``; returns its parameters and results (process/Ray entry)."""
-    from dataclasses import replace
 
     from dexgrip.training.config import resolve
     from dexgrip.training.pipeline import EVAL_SEED_OFFSET, SKILL_COLUMNS, run_pipeline
@@ -299,8 +303,6 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     )
 
     if args.ray:
-        import importlib.util
-
         if importlib.util.find_spec("ray") is None:
             raise CliError('--ray needs Ray: pip install "dexgrip[ray]"')
     if args.resume:
@@ -334,8 +336,6 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                 rows.append(run_trial(t, spec, f))
                 bar.update(1)
         else:
-            from concurrent.futures import as_completed
-
             from dexgrip.training.workers import worker_pool
 
             with worker_pool(args.workers) as pool:
