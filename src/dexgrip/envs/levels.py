@@ -37,6 +37,8 @@ class LevelGrid:
 
     #: Radians between neighbouring levels, per actor (set from low/high).
     step: NDArray[np.float64] = field(init=False, repr=False)
+    _mid: NDArray[np.float64] = field(init=False, repr=False, compare=False)
+    _half: NDArray[np.float64] = field(init=False, repr=False, compare=False)
 
     def targets(self, levels: ArrayLike) -> NDArray[np.float64]:
         """Actor targets (radians) of integer levels."""

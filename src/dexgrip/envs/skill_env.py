@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from typing import Any, ClassVar, SupportsFloat
+from typing import Any, SupportsFloat, cast
 
 import gymnasium as gym
 import numpy as np
@@ -18,7 +18,7 @@ from dexgrip.backends.randomization import (
 )
 from dexgrip.backends.sensors import SensorProfile
 from dexgrip.constants import DEFAULT_SCENE, IR_READINGS, N_ACTORS
-from dexgrip.envs.actions import LATERAL_MODES, N_ACTIONS, ActionMapping
+from dexgrip.envs.actions import LATERAL_MODES, N_ACTIONS, ActionMapping, LateralMode
 from dexgrip.envs.levels import N_LEVELS, LevelGrid
 from dexgrip.envs.observations import SKILL_ENV_OBS_MODES
 from dexgrip.envs.skills import skill_spec
@@ -139,7 +139,8 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
       (same meaning; the old names raise a ``TypeError`` naming the new one).
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array", "human"], "render_fps": 5}
+    # not a ClassVar: gymnasium.Env declares metadata an instance variable
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array", "human"], "render_fps": 5}  # noqa: RUF012
 
     def __init__(
         self,
@@ -199,7 +200,7 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
         self._levels = np.zeros(N_ACTORS, dtype=np.int64)
         self._state: GripperState | None = None
         self._held = False
-        self._viewer = None
+        self._viewer: Any = None
 
     def _check_modes(self, obs_mode: str, render_mode: str | None) -> None:
         if obs_mode not in SKILL_ENV_OBS_MODES:
@@ -215,7 +216,8 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
             return self.spec_.mapping
         if len(lateral_modes) != 2:
             raise ValueError(f"lateral_modes must be (pair1, pair2) from {LATERAL_MODES}")
-        return ActionMapping(*lateral_modes)
+        pair1, pair2 = cast(tuple[LateralMode, LateralMode], tuple(lateral_modes))
+        return ActionMapping(pair1, pair2)
 
     # --- gymnasium API --------------------------------------------------------------------
     def reset(
@@ -393,7 +395,8 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
         if self.render_mode == "rgb_array":
             w, h = self.render_size
             return self.backend.render(w, h)
-        return self._render_human()
+        self._render_human()
+        return None
 
     def close(self) -> None:
         if self._viewer is not None:
@@ -468,7 +471,6 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
         if self._viewer is None:
             self._viewer = mujoco.viewer.launch_passive(model, data)
         self._viewer.sync()
-        return None
 
 
 def own_backend(

@@ -27,7 +27,6 @@ Data are HDF5 (h5py) and JSON; nothing is pickled. ``minari`` is an optional dep
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 import os
 import shutil
@@ -106,11 +105,6 @@ def _leaf(key: str, value: Any) -> Any:
     return _array(key, value)
 
 
-@functools.cache
-def _field_names(cls: type) -> tuple[str, ...]:
-    return tuple(f.name for f in dataclasses.fields(cls))
-
-
 def flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     """``{"a": {"b": 1}}`` -> ``{"a/b": np.int64(1)}`` (leaves as :func:`_leaf`, dataclasses
     as dicts of their fields; None dropped)."""
@@ -120,7 +114,7 @@ def flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
         if isinstance(v, Mapping):
             flat.update(flatten(v, key + "/"))
         elif hasattr(v, "__dataclass_fields__") and not isinstance(v, type):
-            fields = {name: getattr(v, name) for name in _field_names(type(v))}
+            fields = {f.name: getattr(v, f.name) for f in dataclasses.fields(v)}
             flat.update(flatten(fields, key + "/"))
         else:
             leaf = _leaf(key, v)

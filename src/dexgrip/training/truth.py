@@ -28,7 +28,7 @@ def true_success(env: Any) -> bool | None:
     base = env.unwrapped
     backend = getattr(base, "backend", None)
     observer = getattr(base, "observer", None)
-    if observer is None or not getattr(backend, "supports_ground_truth", False):
+    if observer is None or backend is None or not getattr(backend, "supports_ground_truth", False):
         return None
     truth = backend.ground_truth()
     # in the hand: on neither the seat nor the floor, and touched by the fingers or over the
