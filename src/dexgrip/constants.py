@@ -94,14 +94,14 @@ class IrReadings:
         lift_sign: +1 where lifting raises the reading (upright: the sensor looks up at the
             ball from below), -1 where lifting lowers it (top mounted: the sensor looks down
             at a ball that hangs in the grasp).
-        gamma: the ball is lifted (in the hand) at readings past this.
+        lift_height: the ball is lifted (in the hand) at readings past this.
         bottom_height: the ball is down on its seat or support at readings up to this
             (against the lifting direction).
         max_height: past this the sensor no longer sees the ball in the hand (lost).
     """
 
     lift_sign: int
-    gamma: float
+    lift_height: float
     bottom_height: float
     max_height: float
 
@@ -110,8 +110,8 @@ class IrReadings:
 #: (``docs/skills.md`` shows how they were chosen). Hanging from a top-mounted gripper, the
 #: ball cannot move past the sensor, so nothing is lost on the near side.
 IR_READINGS: dict[str, IrReadings] = {
-    "upright": IrReadings(lift_sign=1, gamma=0.083, bottom_height=0.078, max_height=0.13),
-    "top_mounted": IrReadings(lift_sign=-1, gamma=0.06, bottom_height=0.11, max_height=0.0),
+    "upright": IrReadings(lift_sign=1, lift_height=0.083, bottom_height=0.078, max_height=0.13),
+    "top_mounted": IrReadings(lift_sign=-1, lift_height=0.06, bottom_height=0.11, max_height=0.0),
 }
 
 #: Postures every backend can reset to (keyframe names in the model).

@@ -149,8 +149,8 @@ def test_nan_orientation_keeps_the_last_valid_reading() -> None:
 
 
 def test_bad_thresholds() -> None:
-    with pytest.raises(ValueError, match="gamma"):
-        HighLevelObserver(gamma=0.2)
+    with pytest.raises(ValueError, match="lift_height"):
+        HighLevelObserver(lift_height=0.2)
     with pytest.raises(ValueError, match="top_tolerance"):
         HighLevelObserver(top_tolerance=0.0)
     for bad in (-1.0, 45.0):

@@ -175,7 +175,7 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
             self.scene = _scene_of(backend, scene)
             ir = IR_READINGS[self.scene]
             self.lift_sign = ir.lift_sign
-            self.lift_height = ir.gamma if lift_height is None else lift_height
+            self.lift_height = ir.lift_height if lift_height is None else lift_height
             self.step_reward = step_reward
             self.bottom_height = ir.bottom_height if bottom_height is None else bottom_height
             self.max_descent = max_descent

@@ -2,7 +2,7 @@
 
 From the IR height and the IMU's Euler angles (through the rotation matrix of eq. (2)):
 
-- **height** (3): ``down`` (height < ``gamma``: on the seat), ``medium`` (held at a good
+- **height** (3): ``down`` (height < ``lift_height``: on the seat), ``medium`` (held at a good
   manipulation height), ``high`` (above ``high_height``: the grasp is getting unstable).
 - **orientation** (11): the target point (logo, ball +z) is turned into world coordinates with
   eq. (2). If it is within ``top_tolerance`` of straight up it is *on top*, split further by
@@ -33,7 +33,7 @@ degrees) does not throw the target out of the state again. The goal (success) is
 ``top_ok`` state with the ball held: the reading must be ``margin`` degrees inside both
 tolerances, so sensor noise, IMU latency and yaw drift smaller than the margin cannot declare
 a success whose true orientation is outside the tolerances. The height has hysteresis too: a
-held ball counts as ``down`` only below ``gamma - height_margin``.
+held ball counts as ``down`` only below ``lift_height - height_margin``.
 """
 
 from __future__ import annotations
@@ -44,6 +44,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from dexgrip.constants import DEFAULT_SCENE, IR_READINGS
 from dexgrip.rotations import euler_to_matrix
 
 HEIGHT_STATES: tuple[str, ...] = ("down", "medium", "high")
@@ -93,7 +94,7 @@ class HighLevelObserver:
     """Turns IR height and IMU Euler angles into a :class:`HighLevelState`.
 
     Attributes:
-        gamma: IR height (m) from which the ball counts as lifted (same as the skills').
+        lift_height: IR height (m) from which the ball counts as lifted (same as the skills').
         high_height: IR height (m) above which the ball is ``high``.
         top_tolerance: target within this angle of straight up counts as on top, deg.
         heading_tolerance: heading error allowed for the goal, deg.
@@ -103,10 +104,10 @@ class HighLevelObserver:
         quadrant_margin: hysteresis (deg) of the quadrants: the target stays in its quadrant
             until its azimuth is this far past the diagonal boundary (0: none; < 45).
         height_margin: hysteresis (m) of the height: a held ball is ``down`` only below
-            ``gamma - height_margin``.
+            ``lift_height - height_margin``.
     """
 
-    gamma: float = 0.083
+    lift_height: float = IR_READINGS[DEFAULT_SCENE].lift_height
     high_height: float = 0.100
     top_tolerance: float = 15.0
     heading_tolerance: float = 30.0
@@ -116,16 +117,18 @@ class HighLevelObserver:
     height_margin: float = 0.0
 
     def __post_init__(self) -> None:
-        if not (0 < self.gamma < self.high_height):
-            raise ValueError(f"need 0 < gamma < high_height, got {self.gamma}, {self.high_height}")
+        if not (0 < self.lift_height < self.high_height):
+            raise ValueError(
+                f"need 0 < lift_height < high_height, got {self.lift_height}, {self.high_height}"
+            )
         for name in ("top_tolerance", "heading_tolerance"):
             value = getattr(self, name)
             if not (self.margin < value < 180):
                 raise ValueError(f"{name}={value} must be in (margin={self.margin}, 180) degrees")
         if self.margin < 0:
             raise ValueError(f"margin={self.margin} must be >= 0 degrees")
-        if not (0 <= self.height_margin < self.gamma):
-            raise ValueError(f"height_margin={self.height_margin} must be in [0, gamma) m")
+        if not (0 <= self.height_margin < self.lift_height):
+            raise ValueError(f"height_margin={self.height_margin} must be in [0, lift_height) m")
         if not (0 <= self.quadrant_margin < 45):
             raise ValueError(f"quadrant_margin={self.quadrant_margin} must be in [0, 45) degrees")
 
@@ -138,7 +141,7 @@ class HighLevelObserver:
         """
         elevation, azimuth, heading_error = self.angles(euler_to_matrix(euler))
         was_held = previous is not None and previous.held
-        if height < self.gamma - (self.height_margin if was_held else 0.0):
+        if height < self.lift_height - (self.height_margin if was_held else 0.0):
             level = "down"
         elif height > self.high_height:
             level = "high"

@@ -182,7 +182,7 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
             home = backend.reset("grasp").actor_targets
         self.home_levels = first.grid.nearest(home)
         self.observer = HighLevelObserver(
-            gamma=first.lift_height,
+            lift_height=first.lift_height,
             high_height=high_height,
             top_tolerance=top_tolerance,
             heading_tolerance=heading_tolerance,
