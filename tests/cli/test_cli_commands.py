@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from dexgrip.agents import load_agent
 from dexgrip.cli.main import main
 
 pytestmark = pytest.mark.timeout(120)
@@ -142,6 +143,25 @@ def test_sweep_orient(tmp_path: Path) -> None:
     rows = json.loads((out / "sweep.json").read_text())
     assert [r["alpha"] for r in rows] == [0.2, 0.5]
     assert (out / "sweep.csv").read_text().startswith("target,seed,alpha")
+
+
+def test_sweep_skill_trial_writes_the_skill_files(tmp_path: Path) -> None:
+    out = tmp_path / "sw"
+    argv = ["sweep", "--skill", "lift", "--agents", "QLearning", "--episodes", "2"]
+    argv += ["--eval-episodes", "1", "--workers", "1", "--quiet", "--out", str(out)]
+    assert main(argv) == 0
+    trial = out / "trial-000"
+    assert sorted(p.name for p in trial.iterdir()) == [
+        "lift.csv",
+        "lift.json",
+        "lift.npz",
+        "result.json",
+    ]
+    record = json.loads((trial / "lift.json").read_text())
+    row = json.loads((out / "sweep.json").read_text())[0]
+    assert row["eval_success_rate"] == record["eval_success_rate"]
+    assert row["env_steps"] == record["env_steps"] > 0
+    assert load_agent(trial / "lift.npz").n_actions == 49
 
 
 def test_sweep_on_ray_matches_local_processes(tmp_path: Path) -> None:

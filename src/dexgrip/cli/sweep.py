@@ -190,10 +190,10 @@ def run_trial(trial: dict[str, Any], spec: dict[str, Any], folder: str) -> dict[
     """One trial into ``folder``; returns its parameters and results (process/Ray entry)."""
 
     from dexgrip.training.config import resolve
-    from dexgrip.training.pipeline import EVAL_SEED_OFFSET, SKILL_COLUMNS, run_pipeline
-    from dexgrip.training.run_folder import atomic_write_csv, atomic_write_json
-    from dexgrip.training.skill_eval import evaluate_skill, evaluation_starts
-    from dexgrip.training.skill_trainer import train_skill
+    from dexgrip.training.pipeline import run_pipeline
+    from dexgrip.training.run_folder import atomic_write_json
+    from dexgrip.training.skill_eval import EVAL_SEED_OFFSET, evaluate_skill, evaluation_starts
+    from dexgrip.training.skill_trainer import train_skill, write_skill_files
 
     cfg = resolve(_layer(trial, spec), source="sweep")
     out = Path(folder)
@@ -216,29 +216,27 @@ def run_trial(trial: dict[str, Any], spec: dict[str, Any], folder: str) -> dict[
         scfg = replace(cfg.skill_config(skill), seed=trial["seed"])
         out.mkdir(parents=True, exist_ok=True)
         res = train_skill(skill, scfg)
-        res.agent.save(out / "agent.npz")
-        e = res.episodes
-        atomic_write_csv(
-            out / "curve.csv",
-            SKILL_COLUMNS,
-            zip(range(len(e)), e.returns, e.lengths, e.reward_per_step, strict=True),
-        )
-        m = evaluate_skill(
-            skill,
-            res.agent,
-            int(spec.get("eval_episodes", 10)),
-            seed=scfg.seed + EVAL_SEED_OFFSET,
-            **evaluation_starts(scfg),
-        )
-        tail = e.reward_per_step[-25:]
-        result = {
-            "final_reward_per_step": float(tail.mean()) if tail.size else float("nan"),
-            "eval_reward_per_step": m.reward_per_step,
-            "eval_success_rate": m.success_rate,
-            "eval_drop_rate": m.drop_rate,
-            "progress_per_action": m.progress_per_action,
-            "env_steps": res.env_steps,
-        }
+
+        def skill_record() -> dict[str, Any]:
+            m = evaluate_skill(
+                skill,
+                res.agent,
+                int(spec.get("eval_episodes", 10)),
+                seed=scfg.seed + EVAL_SEED_OFFSET,
+                **evaluation_starts(scfg),
+            )
+            tail = res.episodes.reward_per_step[-25:]
+            return {
+                "final_reward_per_step": float(tail.mean()) if tail.size else float("nan"),
+                "eval_reward_per_step": m.reward_per_step,
+                "eval_success_rate": m.success_rate,
+                "eval_drop_rate": m.drop_rate,
+                "progress_per_action": m.progress_per_action,
+                "env_steps": res.env_steps,
+            }
+
+        # the one writer of a trained skill: SKILL.npz, SKILL.csv, then SKILL.json
+        _, result = write_skill_files(out, res, skill_record)
     row = {**trial, **result, "wall_seconds": time.perf_counter() - t0, "folder": out.name}
     atomic_write_json(out / "result.json", row)
     return row
