@@ -1,33 +1,14 @@
-"""Configuration of the main job (:mod:`dexgrip.training.pipeline`) from TOML files and flags.
+"""Configuration of the main job (:mod:`dexgrip.training.pipeline`): one tree of frozen dataclasses.
 
-A config file has three tables; every key is optional (defaults below)::
-
-    [run]
-    seed = 0                  # orient agent + env; skill i (paper order, from 0) gets seed + i
-    skills = "learned"        # "learned", "hand-coded", or the path of an options folder
-    workers = 2               # processes that train skills in parallel
-    checkpoint_every = 5      # high-level episodes between checkpoints
-    skill_eval_episodes = 20  # greedy evaluation episodes per learned skill
-    qualify_episodes = 120    # high-level trials per learned skill against its gait (0 = keep all)
-    qualify_confirm_episodes = 500  # trials that confirm a skill not worse in the first ones
-
-    [orient]                  # dexgrip.training.hierarchical.OrientTrainingConfig (not seed)
-    episodes = 60
-    eval_episodes = 1000
-
-    [skill]                   # dexgrip.training.skills.SkillTrainingConfig, for every skill
-    max_actions = 20000       # online training actions per skill; 0 = episodes only
-    [skill.rotate_right]      # ... and for one skill
-    episodes = 2000
-
-    [option]                  # termination of every option (dexgrip.hierarchy.Option fields)
-    max_steps = 40            # unset keys keep the Option / hand-coded defaults
-
-    [randomize]               # the second evaluation, on grippers that are not the model
-    evaluate = true           # evaluate the greedy policy on randomised grippers too
-    sensors = "realistic"     # sensor profile of that evaluation (dexgrip.backends.sensors)
-    episodes = 1000           # starts of that evaluation (at most orient.eval_episodes)
-    ball_mass = [0.08, 0.13]  # any dexgrip.backends.PhysicsRanges field overrides its range
+:class:`PipelineConfig` is the tree and the only place of every default: its own fields are
+the ``[run]`` table; ``orient`` is :class:`~dexgrip.training.hierarchical.OrientTrainingConfig`
+(``[orient]``, its seed follows ``run.seed``); ``skill`` and ``per_skill`` are
+:class:`SkillOverrides` of :class:`~dexgrip.training.skills.SkillTrainingConfig` fields
+(``[skill]`` for every skill, ``[skill.NAME]`` for one; unset keys keep each skill's tuned
+default); ``option`` is :class:`OptionOverrides` (``[option]``; unset keys keep the Option /
+hand-coded defaults); ``randomize`` is :class:`RandomizeSettings` (``[randomize]``). The
+``--quick`` preset is :data:`QUICK_CONFIG`. ``docs/cli.md`` lists every key with its default
+(:func:`dexgrip.training.config_reference.key_table`, checked by a test).
 
 Layers, later ones win: the defaults, the ``--quick`` preset, the ``--config`` file, flags
 (``--set orient.alpha=0.3`` for any key). Every problem is a :class:`ConfigError` of one line
@@ -37,27 +18,36 @@ that names the key and the fix.
 from __future__ import annotations
 
 import copy
-import json
-import math
 import sys
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
+
+import tomli_w
 
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
+from dexgrip.backends.randomization import PhysicsRanges
+from dexgrip.backends.sensors import SENSOR_PROFILES
 from dexgrip.constants import SKILLS
+from dexgrip.hierarchy.options import Option, hand_coded_option, learned_defaults, option_overrides
 from dexgrip.training.hierarchical import OrientTrainingConfig
+from dexgrip.training.skills import SkillTrainingConfig, default_config
 
 __all__ = [
     "QUICK",
-    "RUN_DEFAULTS",
+    "QUICK_CONFIG",
+    "RUN_KEYS",
+    "TABLES",
     "ConfigError",
+    "OptionOverrides",
     "PipelineConfig",
+    "RandomizeSettings",
+    "SkillOverrides",
     "dump_toml",
     "load_toml",
     "merge",
@@ -66,62 +56,269 @@ __all__ = [
 ]
 
 SKILL_MODES = ("learned", "hand-coded")
-
-#: ``[run]`` keys and their defaults.
-RUN_DEFAULTS: dict[str, Any] = {
-    "seed": 0,
-    "skills": "learned",
-    "workers": 2,
-    "checkpoint_every": 5,
-    "skill_eval_episodes": 20,
-    "qualify_episodes": 120,
-    "qualify_confirm_episodes": 500,
-}
-
-#: The ``--quick`` preset: a few minutes on two cores.
-QUICK: dict[str, Any] = {
-    "run": {"skill_eval_episodes": 10, "qualify_episodes": 20, "qualify_confirm_episodes": 0},
-    "orient": {"episodes": 60, "eval_episodes": 30},
-    "skill": {"max_actions": 6000},
-    "randomize": {"episodes": 20},
-}
-
-
-#: ``[randomize]`` keys other than the :class:`~dexgrip.backends.PhysicsRanges` fields.
-RANDOMIZE_DEFAULTS: dict[str, Any] = {"evaluate": True, "sensors": "realistic", "episodes": 1000}
-
-
-#: ``[option]`` keys: termination of every option (``dexgrip.hierarchy.Option`` fields) and
-#: ``twist_initiation``, the initiation set of the z twists (``"top"``, ``"held"`` or
-#: ``"any"``). Unset keys keep the Option / hand-coded defaults. Example values show the types.
-OPTION_KEYS: dict[str, Any] = {
-    "max_steps": 40,
-    "min_steps": 1,
-    "until_state_change": True,
-    "quantum": 1,
-    "stop_at_home": False,
-    "home_at_end": True,
-    "twist_initiation": "top",
-}
+#: The tables of a config file, in the order they are written.
+TABLES = ("run", "orient", "skill", "option", "randomize")
+ORIENT_STARTS = ("rest", "grasp", "mixed")
+ORIENT_REWARDS = ("per_option", "per_step")
 
 
 class ConfigError(ValueError):
     """A config file or flag is wrong (unknown key, bad value, unreadable file)."""
 
 
-def _orient_keys() -> list[str]:
-    return [f.name for f in fields(OrientTrainingConfig) if f.name != "seed"]
+def _check_type(key: str, value: Any, want: Any) -> None:
+    """Refuse a value of another kind than the example ``want`` before a dataclass uses it."""
+    if isinstance(want, bool):
+        ok = isinstance(value, bool)
+    elif isinstance(want, int):
+        ok = isinstance(value, int) and not isinstance(value, bool)
+    elif isinstance(want, float):
+        ok = isinstance(value, int | float) and not isinstance(value, bool)
+    elif isinstance(want, str):
+        ok = isinstance(value, str)
+    else:
+        ok = True
+    if not ok:
+        raise ConfigError(
+            f"{key} = {value!r}: expected a {type(want).__name__} like {want!r}; fix the value"
+        )
 
 
-def _skill_keys() -> list[str]:
-    from dexgrip.training.skills import SkillTrainingConfig
+def _unknown_keys(table: Mapping[str, Any], known: list[str], where: str, source: str) -> None:
+    for k in table:
+        if k not in known:
+            raise ConfigError(f"{source}: unknown key '{where}.{k}'; known: {', '.join(known)}")
 
+
+# --- the sections of overrides ----------------------------------------------------------------
+class _SetKeys(Mapping[str, Any]):
+    """A section of overrides reads as the mapping of the keys that are set (not None)."""
+
+    def _set(self) -> dict[str, Any]:
+        return {f.name: getattr(self, f.name) for f in fields(self)}  # type: ignore[arg-type]
+
+    def __getitem__(self, key: str) -> Any:
+        value = self._set().get(key)
+        if value is None:
+            raise KeyError(key)
+        return value
+
+    def __iter__(self) -> Iterator[str]:
+        return (k for k, v in self._set().items() if v is not None)
+
+    def __len__(self) -> int:
+        return sum(1 for _ in self)
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({dict(self)!r})"
+
+
+#: The example value (and so the type) of each ``[option]`` key, from :class:`Option`.
+OPTION_TYPES: dict[str, Any] = {
+    **{f.name: f.default for f in fields(Option) if f.name not in ("skill", "policy")},
+    "twist_initiation": "top",
+}
+
+
+@dataclass(frozen=True, eq=False, repr=False)
+class OptionOverrides(_SetKeys):
+    """``[option]``: the termination of every option; None = unset (the option's default).
+
+    Attributes:
+        max_steps: most low-level actions of one option run.
+        min_steps: fewest low-level actions before the option may stop.
+        until_state_change: stop at a high-level state change.
+        quantum: the option stops only after a whole number of these actions.
+        stop_at_home: stop when the fingers are back at the grasp levels.
+        home_at_end: step the fingers back to the grasp levels before handing over.
+        twist_initiation: the initiation set of the z twists (top, held or any; lift and
+            the tilts keep theirs).
+    """
+
+    max_steps: int | None = None
+    min_steps: int | None = None
+    until_state_change: bool | None = None
+    quantum: int | None = None
+    stop_at_home: bool | None = None
+    home_at_end: bool | None = None
+    twist_initiation: str | None = None
+
+    def __post_init__(self) -> None:
+        for k, v in self.items():
+            _check_type(f"option.{k}", v, OPTION_TYPES[k])
+
+    @classmethod
+    def from_table(cls, table: Mapping[str, Any], source: str) -> OptionOverrides:
+        """The ``[option]`` table, its keys checked."""
+        if "initiation" in table:
+            raise ConfigError(
+                f"{source}: 'option.initiation' was replaced by 'option.twist_initiation' (the "
+                "initiation set of the z twists: top, held or any; lift and the tilts keep theirs)"
+            )
+        _unknown_keys(table, [f.name for f in fields(cls)], "option", source)
+        return cls(**table)
+
+    def __eq__(self, other: object) -> bool:
+        return Mapping.__eq__(self, other)
+
+    __hash__ = None  # type: ignore[assignment]
+
+
+def skill_keys() -> list[str]:
+    """The keys of ``[skill]`` and ``[skill.NAME]``: :class:`SkillTrainingConfig` fields."""
     return [f.name for f in fields(SkillTrainingConfig) if f.name != "seed"]
+
+
+@dataclass(frozen=True, eq=False, repr=False)
+class SkillOverrides(Mapping[str, Any]):
+    """``[skill]`` or ``[skill.NAME]``: :class:`SkillTrainingConfig` fields that replace the
+    skill's tuned default (:func:`~dexgrip.training.skills.default_config`); ``values`` holds
+    only the keys that are set. ``max_actions = 0`` (TOML has no null) means episodes only."""
+
+    values: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "values", copy.deepcopy(dict(self.values)))
+        known = skill_keys()
+        for k in self.values:
+            if k not in known:
+                raise ConfigError(f"unknown key 'skill.{k}'; known: {', '.join(known)}")
+
+    def __getitem__(self, key: str) -> Any:
+        return self.values[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self.values)
+
+    def __len__(self) -> int:
+        return len(self.values)
+
+    def __eq__(self, other: object) -> bool:
+        return Mapping.__eq__(self, other)
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def __repr__(self) -> str:
+        return f"SkillOverrides({dict(self.values)!r})"
+
+
+def _skill_tables(
+    table: Mapping[str, Any], source: str
+) -> tuple[SkillOverrides, dict[str, SkillOverrides]]:
+    """``[skill]`` -> the overrides for every skill and those of each ``[skill.NAME]``."""
+    known = skill_keys()
+    common: dict[str, Any] = {}
+    per: dict[str, SkillOverrides] = {}
+    for k, v in table.items():
+        if k == "time_budget_s" or (isinstance(v, Mapping) and "time_budget_s" in v):
+            raise ConfigError(
+                f"{source}: 'skill.time_budget_s' was replaced by 'skill.max_actions' (skill "
+                "budgets count environment actions, so a run does not depend on the machine)"
+            )
+        if k in SKILLS:
+            if not isinstance(v, Mapping):
+                raise ConfigError(f"{source}: skill.{k} must be a table ([skill.{k}])")
+            _unknown_keys(v, known, f"skill.{k}", source)
+            per[k] = SkillOverrides(v)
+        elif k in known:
+            common[k] = v
+        else:
+            raise ConfigError(
+                f"{source}: unknown key 'skill.{k}'; use a SkillTrainingConfig field "
+                f"({', '.join(known)}) or a skill name ({', '.join(SKILLS)})"
+            )
+    return SkillOverrides(common), per
+
+
+@dataclass(frozen=True)
+class RandomizeSettings:
+    """``[randomize]``: the second evaluation, on grippers that are not the model.
+
+    Attributes:
+        evaluate: evaluate the greedy policy on randomised grippers too.
+        sensors: sensor profile of that evaluation (``dexgrip.backends.sensors``).
+        episodes: starts of that evaluation (at most ``orient.eval_episodes``).
+        ranges: any :class:`~dexgrip.backends.PhysicsRanges` field overrides its range
+            (written flat in the table: ``ball_mass = [0.08, 0.13]``).
+    """
+
+    evaluate: bool = True
+    sensors: str = "realistic"
+    episodes: int = 1000
+    ranges: Mapping[str, Any] = field(default_factory=dict)
+
+    #: the table's own keys; every other key of ``[randomize]`` is a range
+    OWN_KEYS = ("evaluate", "sensors", "episodes")
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "ranges", copy.deepcopy(dict(self.ranges)))
+        for k in self.OWN_KEYS:
+            _check_type(f"randomize.{k}", getattr(self, k), getattr(RandomizeSettings, k))
+        if self.episodes < 0:
+            raise ConfigError(f"randomize.episodes = {self.episodes}: must be >= 0")
+        if self.sensors not in SENSOR_PROFILES:
+            raise ConfigError(
+                f"randomize.sensors = {self.sensors!r}: choose one of {tuple(SENSOR_PROFILES)}"
+            )
+        PhysicsRanges.from_dict(self.ranges)  # its own errors (ValueError, TypeError)
+
+    @classmethod
+    def from_table(cls, table: Mapping[str, Any], source: str) -> RandomizeSettings:
+        """The flat ``[randomize]`` table: its own keys, the rest ranges."""
+        own = {k: v for k, v in table.items() if k in cls.OWN_KEYS}
+        ranges = {k: v for k, v in table.items() if k not in cls.OWN_KEYS}
+        try:
+            return cls(**own, ranges=ranges)
+        except ConfigError:
+            raise
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(f"{source}: [randomize] {exc}; fix the value") from exc
+
+    def table(self) -> dict[str, Any]:
+        """The flat ``[randomize]`` table of these settings."""
+        return {k: getattr(self, k) for k in self.OWN_KEYS} | copy.deepcopy(dict(self.ranges))
+
+    def physics_ranges(self) -> PhysicsRanges:
+        return PhysicsRanges.from_dict(self.ranges)
+
+
+# --- the tree ---------------------------------------------------------------------------------
+#: The least value of each ``[run]`` number (numpy's generators take no negative seeds).
+RUN_MINIMUMS = {
+    "seed": 0,
+    "workers": 1,
+    "checkpoint_every": 1,
+    "skill_eval_episodes": 1,
+    "qualify_episodes": 0,
+    "qualify_confirm_episodes": 0,
+}
+
+
+def _coerce(value: Any, cls: type) -> Any:
+    """A plain mapping given for a section becomes that section's dataclass."""
+    if isinstance(value, cls):
+        return value
+    if cls is RandomizeSettings:
+        return RandomizeSettings.from_table(value, "randomize")
+    if cls is SkillOverrides:
+        return SkillOverrides(value)
+    return cls(**value)
 
 
 @dataclass(frozen=True)
 class PipelineConfig:
-    """The resolved config of one run (see the module docstring for the keys)."""
+    """The config of one run; its own fields are the ``[run]`` table.
+
+    Attributes:
+        seed: orient agent + env; skill i (paper order, from 0) gets seed + i.
+        skills: ``"learned"``, ``"hand-coded"``, or the path of an options folder.
+        workers: processes that train skills in parallel.
+        checkpoint_every: high-level episodes between checkpoints.
+        skill_eval_episodes: greedy evaluation episodes per learned skill.
+        qualify_episodes: high-level trials per learned skill against its gait (0 = keep all).
+        qualify_confirm_episodes: trials that confirm a skill not worse in the first ones
+            (0 = one stage).
+    """
 
     seed: int = 0
     skills: str = "learned"
@@ -131,49 +328,58 @@ class PipelineConfig:
     qualify_episodes: int = 120
     qualify_confirm_episodes: int = 500
     orient: OrientTrainingConfig = field(default_factory=OrientTrainingConfig)
-    skill: Mapping[str, Any] = field(default_factory=dict)
-    per_skill: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
-    option: Mapping[str, Any] = field(default_factory=dict)
-    #: ``[randomize]``: ``evaluate``, ``sensors`` and range overrides (PhysicsRanges fields)
-    randomize: Mapping[str, Any] = field(default_factory=dict)
+    skill: SkillOverrides = field(default_factory=SkillOverrides)
+    per_skill: Mapping[str, SkillOverrides] = field(default_factory=dict)
+    option: OptionOverrides = field(default_factory=OptionOverrides)
+    randomize: RandomizeSettings = field(default_factory=RandomizeSettings)
 
     def __post_init__(self) -> None:
-        """``orient.seed`` is not a key of its own: it follows ``seed``, as in :func:`resolve`
-        (so ``PipelineConfig(seed=3)`` and ``replace(cfg, seed=3)`` seed the high level with 3)."""
+        """Check the ``[run]`` values and the orient start and reward; turn plain mappings
+        into their sections; ``orient.seed`` follows ``seed`` (so ``PipelineConfig(seed=3)``
+        and ``replace(cfg, seed=3)`` seed the high level with 3, as :func:`resolve` does)."""
+        for k in RUN_KEYS:
+            _check_type(f"run.{k}", getattr(self, k), getattr(PipelineConfig, k))
+        if self.skills not in SKILL_MODES and not Path(self.skills).is_dir():
+            raise ConfigError(
+                f"run.skills = {self.skills!r}: use 'learned', 'hand-coded' or an options folder "
+                "(that exists)"
+            )
+        for k, low in RUN_MINIMUMS.items():
+            if getattr(self, k) < low:
+                raise ConfigError(f"run.{k} = {getattr(self, k)}: must be >= {low}")
+        for k, allowed in (("start", ORIENT_STARTS), ("reward", ORIENT_REWARDS)):
+            if getattr(self.orient, k) not in allowed:
+                raise ConfigError(f"orient.{k} = {getattr(self.orient, k)!r}: choose one of {allowed}")
+        set_ = object.__setattr__
+        set_(self, "skill", _coerce(self.skill, SkillOverrides))
+        set_(self, "per_skill", {s: _coerce(v, SkillOverrides) for s, v in self.per_skill.items()})
+        set_(self, "option", _coerce(self.option, OptionOverrides))
+        set_(self, "randomize", _coerce(self.randomize, RandomizeSettings))
         if self.orient.seed != self.seed:
-            object.__setattr__(self, "orient", replace(self.orient, seed=self.seed))
-
-    def _randomize_key(self, key: str) -> Any:
-        return self.randomize.get(key, RANDOMIZE_DEFAULTS[key])
+            set_(self, "orient", replace(self.orient, seed=self.seed))
 
     @property
     def randomized_evaluation(self) -> bool:
-        return bool(self._randomize_key("evaluate"))
+        return self.randomize.evaluate
 
     @property
     def randomized_episodes(self) -> int:
         """Starts of the randomised evaluation: ``randomize.episodes``, at most as many as the
         nominal evaluation's."""
-        return min(int(self._randomize_key("episodes")), self.orient.eval_episodes)
+        return min(self.randomize.episodes, self.orient.eval_episodes)
 
     @property
     def evaluation_sensors(self) -> str:
-        return str(self._randomize_key("sensors"))
+        return self.randomize.sensors
 
-    def physics_ranges(self) -> Any:
+    def physics_ranges(self) -> PhysicsRanges:
         """The :class:`~dexgrip.backends.PhysicsRanges` of the randomised evaluation."""
-        from dexgrip.backends.randomization import PhysicsRanges
+        return self.randomize.physics_ranges()
 
-        overrides = {k: v for k, v in self.randomize.items() if k not in RANDOMIZE_DEFAULTS}
-        return PhysicsRanges.from_dict(overrides)
-
-    def skill_config(self, skill: str) -> Any:
+    def skill_config(self, skill: str) -> SkillTrainingConfig:
         """The :class:`SkillTrainingConfig` of ``skill``: tuned default + overrides + seed."""
-        from dexgrip.training.skills import SkillTrainingConfig, default_config
-
-        kw = {**self.skill, **self.per_skill.get(skill, {})}
         data = default_config(skill).to_dict()
-        data.update(kw)
+        data.update({**self.skill, **self.per_skill.get(skill, {})})
         if data.get("max_actions") in (0, False):
             data["max_actions"] = None  # TOML has no null: 0 or false = episodes only
         data["seed"] = self.seed + SKILLS.index(skill)
@@ -182,16 +388,12 @@ class PipelineConfig:
     def to_dict(self) -> dict[str, Any]:
         """Everything, resolved (each skill's full training config included), JSON-ready."""
         out: dict[str, Any] = {
-            "run": {k: getattr(self, k) for k in RUN_DEFAULTS},
+            "run": {k: getattr(self, k) for k in RUN_KEYS},
             "orient": asdict(self.orient),
             "skill": copy.deepcopy(dict(self.skill)),
-            "per_skill": {k: dict(v) for k, v in self.per_skill.items()},
+            "per_skill": {k: copy.deepcopy(dict(v)) for k, v in self.per_skill.items()},
             "option": dict(self.option),
-            "randomize": {
-                **RANDOMIZE_DEFAULTS,
-                **self.randomize,
-                "ranges": self.physics_ranges().to_dict(),
-            },
+            "randomize": {**self.randomize.table(), "ranges": self.physics_ranges().to_dict()},
         }
         if self.skills == "learned":
             out["resolved_skills"] = {s: self.skill_config(s).to_dict() for s in SKILLS}
@@ -203,8 +405,6 @@ class PipelineConfig:
         """The :class:`~dexgrip.hierarchy.Option` keywords of ``skill``'s learned option:
         ``learned_defaults(skill)``, then the observation mode (``observation``, default the
         skill's own), then ``[option]`` (``twist_initiation`` for the z twists only)."""
-        from dexgrip.hierarchy.options import learned_defaults, option_overrides
-
         mode = observation or str(self.skill_config(skill).observation)
         kwargs = {} if mode == "measured" else {"observation": mode}
         defaults = learned_defaults(skill)
@@ -214,8 +414,6 @@ class PipelineConfig:
         """Per skill, the settings of its hand-coded option (with its gait) where the run uses
         the gaits (``skills = "hand-coded"``, or qualification's fallbacks), and of its learned
         option for learned skills, as this config builds them (``Option.settings``)."""
-        from dexgrip.hierarchy.options import Option, hand_coded_option
-
         gaits = self.skills == "hand-coded" or self.qualify_episodes > 0
         out: dict[str, dict[str, Any]] = {}
         for s in SKILLS:
@@ -230,16 +428,53 @@ class PipelineConfig:
         """The config as a TOML-ready layer that :func:`resolve` turns back into this config."""
         orient = asdict(self.orient)
         orient.pop("seed")
-        skill: dict[str, Any] = copy.deepcopy(dict(self.skill))
+        skill: dict[str, Any] = dict(self.skill)
         for name, over in self.per_skill.items():
             skill[name] = dict(over)
         return {
-            "run": {k: getattr(self, k) for k in RUN_DEFAULTS},
+            "run": {k: getattr(self, k) for k in RUN_KEYS},
             "orient": orient,
-            "skill": skill,
+            "skill": copy.deepcopy(skill),
             "option": dict(self.option),
-            "randomize": copy.deepcopy(dict(self.randomize)),
+            "randomize": self.randomize.table(),
         }
+
+
+#: The ``[run]`` keys: the fields of :class:`PipelineConfig` that are not tables.
+RUN_KEYS: tuple[str, ...] = tuple(
+    f.name for f in fields(PipelineConfig) if f.name not in (*TABLES, "per_skill")
+)
+
+
+def _is_schedule(v: Mapping[str, Any]) -> bool:
+    """A table that is one value (a schedule: ``{type = ...}``), not a table of keys."""
+    return "kind" in v or "type" in v
+
+
+def _changed(layer: Mapping[str, Any], base: Mapping[str, Any]) -> dict[str, Any]:
+    """The keys of ``layer`` whose value differs from ``base``'s (tables compared per key)."""
+    out: dict[str, Any] = {}
+    for k, v in layer.items():
+        if isinstance(v, Mapping) and isinstance(base.get(k), Mapping) and not _is_schedule(v):
+            sub = _changed(v, base[k])
+            if sub:
+                out[k] = sub
+        elif k not in base or base[k] != v:
+            out[k] = copy.deepcopy(v)
+    return out
+
+
+#: The ``--quick`` preset: a few minutes on two cores.
+QUICK_CONFIG = PipelineConfig(
+    skill_eval_episodes=10,
+    qualify_episodes=20,
+    qualify_confirm_episodes=0,
+    orient=OrientTrainingConfig(eval_episodes=30),
+    skill=SkillOverrides({"max_actions": 6000}),
+    randomize=RandomizeSettings(episodes=20),
+)
+#: ``--quick`` as a layer: the keys where :data:`QUICK_CONFIG` differs from the defaults.
+QUICK: dict[str, Any] = _changed(QUICK_CONFIG.layer(), PipelineConfig().layer())
 
 
 # --- layers ----------------------------------------------------------------------------------
@@ -268,10 +503,6 @@ def merge(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
     return out
 
 
-def _is_schedule(v: Mapping[str, Any]) -> bool:
-    return "kind" in v or "type" in v
-
-
 def parse_set(items: list[str] | None) -> dict[str, Any]:
     """``["orient.alpha=0.3", "skill.lift.episodes=10"]`` -> a layer (values parsed as TOML)."""
     layer: dict[str, Any] = {}
@@ -294,153 +525,45 @@ def parse_set(items: list[str] | None) -> dict[str, Any]:
     return layer
 
 
-def _check_type(key: str, value: Any, want: Any) -> None:
-    """Refuse a value of the wrong kind before a dataclass sees it."""
-    if isinstance(want, bool):
-        ok = isinstance(value, bool)
-    elif isinstance(want, int):
-        ok = isinstance(value, int) and not isinstance(value, bool)
-    elif isinstance(want, float):
-        ok = isinstance(value, int | float) and not isinstance(value, bool)
-    elif isinstance(want, str):
-        ok = isinstance(value, str)
-    else:
-        ok = True
-    if not ok:
-        raise ConfigError(
-            f"{key} = {value!r}: expected a {type(want).__name__} like {want!r}; fix the value"
-        )
+def _orient_table(table: Mapping[str, Any], source: str) -> OrientTrainingConfig:
+    keys = [f.name for f in fields(OrientTrainingConfig) if f.name != "seed"]
+    _unknown_keys(table, keys, "orient", source)
+    defaults = asdict(OrientTrainingConfig())
+    for k, v in table.items():
+        _check_type(f"orient.{k}", v, defaults[k])
+    try:
+        return OrientTrainingConfig(**table)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"{source}: [orient] {exc}; fix the value") from exc
 
 
 def resolve(layer: Mapping[str, Any], *, source: str = "config") -> PipelineConfig:
     """Check a merged layer and build the :class:`PipelineConfig`; :class:`ConfigError` if bad."""
-    tables = {"run", "orient", "skill", "option", "randomize"}
     for k, v in layer.items():
-        if k not in tables:
-            raise ConfigError(f"{source}: unknown key {k!r}; top-level tables are {sorted(tables)}")
+        if k not in TABLES:
+            raise ConfigError(f"{source}: unknown key {k!r}; top-level tables are {sorted(TABLES)}")
         if not isinstance(v, Mapping):
             raise ConfigError(f"{source}: {k} must be a table ([{k}]), got {v!r}")
-    run = dict(RUN_DEFAULTS)
-    for k, v in layer.get("run", {}).items():
-        if k not in RUN_DEFAULTS:
+    run = dict(layer.get("run", {}))
+    for k in run:
+        if k not in RUN_KEYS:
             raise ConfigError(
-                f"{source}: unknown key 'run.{k}'; known: {', '.join(sorted(RUN_DEFAULTS))}"
+                f"{source}: unknown key 'run.{k}'; known: {', '.join(sorted(RUN_KEYS))}"
             )
-        _check_type(f"run.{k}", v, RUN_DEFAULTS[k])
-        run[k] = v
-    if run["skills"] not in SKILL_MODES and not Path(run["skills"]).is_dir():
-        raise ConfigError(
-            f"run.skills = {run['skills']!r}: use 'learned', 'hand-coded' or an options folder "
-            "(that exists)"
-        )
-    for k, low in (
-        ("seed", 0),  # numpy's generators take no negative seeds
-        ("workers", 1),
-        ("checkpoint_every", 1),
-        ("skill_eval_episodes", 1),
-        ("qualify_episodes", 0),
-        ("qualify_confirm_episodes", 0),
-    ):
-        if run[k] < low:
-            raise ConfigError(f"run.{k} = {run[k]}: must be >= {low}")
-    okeys = _orient_keys()
-    defaults = asdict(OrientTrainingConfig())
-    orient_kw: dict[str, Any] = {}
-    for k, v in layer.get("orient", {}).items():
-        if k not in okeys:
-            raise ConfigError(f"{source}: unknown key 'orient.{k}'; known: {', '.join(okeys)}")
-        _check_type(f"orient.{k}", v, defaults[k])
-        orient_kw[k] = v
-    try:
-        orient = OrientTrainingConfig(seed=run["seed"], **orient_kw)
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(f"{source}: [orient] {exc}; fix the value") from exc
-    for k, v in (("start", orient.start), ("reward", orient.reward)):
-        allowed = ("rest", "grasp", "mixed") if k == "start" else ("per_option", "per_step")
-        if v not in allowed:
-            raise ConfigError(f"orient.{k} = {v!r}: choose one of {allowed}")
-    skeys = _skill_keys()
-    common: dict[str, Any] = {}
-    per: dict[str, dict[str, Any]] = {}
-    for k, v in layer.get("skill", {}).items():
-        if k == "time_budget_s" or (isinstance(v, Mapping) and "time_budget_s" in v):
-            raise ConfigError(
-                f"{source}: 'skill.time_budget_s' was replaced by 'skill.max_actions' (skill "
-                "budgets count environment actions, so a run does not depend on the machine)"
-            )
-        if k in SKILLS:
-            if not isinstance(v, Mapping):
-                raise ConfigError(f"{source}: skill.{k} must be a table ([skill.{k}])")
-            for kk in v:
-                if kk not in skeys:
-                    raise ConfigError(
-                        f"{source}: unknown key 'skill.{k}.{kk}'; known: {', '.join(skeys)}"
-                    )
-            per[k] = dict(v)
-        elif k in skeys:
-            common[k] = v
-        else:
-            raise ConfigError(
-                f"{source}: unknown key 'skill.{k}'; use a SkillTrainingConfig field "
-                f"({', '.join(skeys)}) or a skill name ({', '.join(SKILLS)})"
-            )
-    option = dict(layer.get("option", {}))
-    for k, v in option.items():
-        if k == "initiation":
-            raise ConfigError(
-                f"{source}: 'option.initiation' was replaced by 'option.twist_initiation' (the "
-                "initiation set of the z twists: top, held or any; lift and the tilts keep theirs)"
-            )
-        if k not in OPTION_KEYS:
-            raise ConfigError(
-                f"{source}: unknown key 'option.{k}'; known: {', '.join(OPTION_KEYS)}"
-            )
-        _check_type(f"option.{k}", v, OPTION_KEYS[k])
-    randomize = _randomize_table(layer.get("randomize", {}), source)
+    orient = _orient_table(layer.get("orient", {}), source)
+    skill, per_skill = _skill_tables(layer.get("skill", {}), source)
+    option = OptionOverrides.from_table(layer.get("option", {}), source)
+    randomize = RandomizeSettings.from_table(layer.get("randomize", {}), source)
     cfg = PipelineConfig(
-        seed=run["seed"],
-        skills=run["skills"],
-        workers=run["workers"],
-        checkpoint_every=run["checkpoint_every"],
-        skill_eval_episodes=run["skill_eval_episodes"],
-        qualify_episodes=run["qualify_episodes"],
-        qualify_confirm_episodes=run["qualify_confirm_episodes"],
-        orient=orient,
-        skill=common,
-        per_skill=per,
-        option=option,
-        randomize=randomize,
+        **run, orient=orient, skill=skill, per_skill=per_skill, option=option, randomize=randomize
     )
     for s in SKILLS:
         try:
             cfg.skill_config(s)
         except (TypeError, ValueError) as exc:
-            where = f"[skill.{s}] or [skill]" if s in per else "[skill]"
+            where = f"[skill.{s}] or [skill]" if s in per_skill else "[skill]"
             raise ConfigError(f"{source}: {where}: {exc}; fix the value") from exc
     return cfg
-
-
-def _randomize_table(table: Mapping[str, Any], source: str) -> dict[str, Any]:
-    """Check ``[randomize]``: its own keys, then the ranges (through PhysicsRanges)."""
-    from dexgrip.backends.randomization import PhysicsRanges
-    from dexgrip.backends.sensors import SENSOR_PROFILES
-
-    out = dict(table)
-    for k, want in RANDOMIZE_DEFAULTS.items():
-        if k in out:
-            _check_type(f"randomize.{k}", out[k], want)
-    if out.get("episodes", 0) < 0:
-        raise ConfigError(f"randomize.episodes = {out['episodes']}: must be >= 0")
-    if out.get("sensors", "realistic") not in SENSOR_PROFILES:
-        raise ConfigError(
-            f"randomize.sensors = {out['sensors']!r}: choose one of {tuple(SENSOR_PROFILES)}"
-        )
-    ranges = {k: v for k, v in out.items() if k not in RANDOMIZE_DEFAULTS}
-    try:
-        PhysicsRanges.from_dict(ranges)
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(f"{source}: [randomize] {exc}; fix the value") from exc
-    return out
 
 
 def orient_only(cfg: PipelineConfig, **orient: Any) -> PipelineConfig:
@@ -449,44 +572,14 @@ def orient_only(cfg: PipelineConfig, **orient: Any) -> PipelineConfig:
 
 
 # --- writing ---------------------------------------------------------------------------------
-def _toml_value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        if math.isnan(v):
-            return "nan"
-        if math.isinf(v):
-            return "inf" if v > 0 else "-inf"
-        return repr(v)
-    if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, list | tuple):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    if isinstance(v, Mapping):
-        items = ", ".join(f"{k} = {_toml_value(x)}" for k, x in v.items() if x is not None)
-        return "{" + items + "}"
-    raise TypeError(f"cannot write {v!r} to TOML")
+def _without_none(value: Any) -> Any:
+    if isinstance(value, Mapping):
+        return {k: _without_none(v) for k, v in value.items() if v is not None}
+    return value
 
 
 def dump_toml(layer: Mapping[str, Any], header: str = "") -> str:
-    """A layer as TOML text (tables of scalars, schedules as inline tables; ``None`` left out)."""
-    lines = [f"# {h}" for h in header.splitlines()] if header else []
-
-    def table(name: str, body: Mapping[str, Any]) -> None:
-        scalars = {
-            k: v
-            for k, v in body.items()
-            if v is not None and not (isinstance(v, Mapping) and not _is_schedule(v))
-        }
-        subs = {k: v for k, v in body.items() if isinstance(v, Mapping) and not _is_schedule(v)}
-        lines.append(f"[{name}]")
-        lines.extend(f"{k} = {_toml_value(v)}" for k, v in scalars.items())
-        lines.append("")
-        for k, v in subs.items():
-            table(f"{name}.{k}", v)
-
-    for name, body in layer.items():
-        table(name, body)
-    return "\n".join(lines) + "\n"
+    """A layer as TOML text (``tomli_w``; ``None`` left out, as TOML has no null), with
+    ``header`` as comment lines on top."""
+    comments = "".join(f"# {h}\n" for h in header.splitlines())
+    return comments + tomli_w.dumps(_without_none(layer))
