@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import logging
 import os
 import sys
 from collections.abc import Callable
@@ -14,6 +15,7 @@ __all__ = [
     "add_config_flags",
     "add_output_flags",
     "build_layer",
+    "configure_logging",
     "echo",
     "skill_name",
 ]
@@ -105,7 +107,12 @@ def add_config_flags(p: argparse.ArgumentParser, *, skills: bool = True) -> None
     )
     g.add_argument("--quick", action="store_true", help="a small budget: a few minutes")
     g.add_argument("--seed", type=seed_int, default=None, help="seed of the whole run (default 0)")
-    g.add_argument("--episodes", type=nonneg_int, default=None, help="high-level training episodes")
+    g.add_argument(
+        "--episodes",
+        type=nonneg_int,
+        default=None,
+        help="high-level training episodes (default 60)",
+    )
     g.add_argument(
         "--eval-episodes",
         type=nonneg_int,
@@ -126,7 +133,10 @@ def add_config_flags(p: argparse.ArgumentParser, *, skills: bool = True) -> None
         help="sensor profile of the randomised evaluation (default realistic)",
     )
     g.add_argument(
-        "--start", choices=("rest", "grasp", "mixed"), default=None, help="high-level start"
+        "--start",
+        choices=("rest", "grasp", "mixed"),
+        default=None,
+        help="high-level start posture (default rest)",
     )
     g.add_argument(
         "--checkpoint-every",
@@ -136,10 +146,16 @@ def add_config_flags(p: argparse.ArgumentParser, *, skills: bool = True) -> None
     )
     if skills:
         g.add_argument(
-            "--workers", type=positive_int, default=None, help="skill training processes (2)"
+            "--workers",
+            type=positive_int,
+            default=None,
+            help="skill training processes (default 2)",
         )
         g.add_argument(
-            "--skill-episodes", type=nonneg_int, default=None, help="training episodes per skill"
+            "--skill-episodes",
+            type=nonneg_int,
+            default=None,
+            help="training episodes per skill (default 3000)",
         )
         g.add_argument(
             "--skill-max-actions",
@@ -189,6 +205,32 @@ def build_layer(args: argparse.Namespace, extra: dict[str, Any] | None = None) -
             flags.setdefault(table, {})[key] = v
     layer = merge(layer, flags)
     return merge(layer, parse_set(getattr(args, "set", None)))
+
+
+class _StderrHandler(logging.StreamHandler):  # type: ignore[type-arg]
+    """Writes to whatever ``sys.stderr`` is when a record comes (tests replace it)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.setFormatter(logging.Formatter("%(message)s"))
+
+    @property  # type: ignore[override]
+    def stream(self) -> Any:
+        return sys.stderr
+
+    @stream.setter
+    def stream(self, value: Any) -> None:
+        pass
+
+
+def configure_logging() -> None:
+    """The library's log messages (loggers under ``dexgrip``) as plain lines on stderr, from
+    level INFO: what a command shows besides its progress bars."""
+    log = logging.getLogger("dexgrip")
+    if not any(isinstance(h, _StderrHandler) for h in log.handlers):
+        log.addHandler(_StderrHandler())
+    log.setLevel(logging.INFO)
+    log.propagate = False
 
 
 def echo(msg: str = "", *, file: Any = None) -> None:

@@ -13,6 +13,7 @@ from dexgrip.cli._common import (
     add_output_flags,
     build_layer,
     config_flags_given,
+    configure_logging,
     echo,
 )
 
@@ -69,6 +70,9 @@ def _common_run_flags(p: argparse.ArgumentParser, *, skills: bool = True) -> Non
 
 
 def _execute(args: argparse.Namespace, extra: dict[str, Any], command: str) -> int:
+    # imported here, not on top: the training modules take about 0.4 s to import (measured:
+    # dexgrip.training.config 0.68 s, dexgrip.cli.main 0.28 s), which every other command and
+    # every --help would pay
     from dexgrip.training.config import resolve
     from dexgrip.training.pipeline import run_pipeline, summary_table
     from dexgrip.training.run_folder import default_run_dir
@@ -87,6 +91,7 @@ def _execute(args: argparse.Namespace, extra: dict[str, Any], command: str) -> i
     else:
         cfg = resolve(build_layer(args, extra), source=str(args.config or "flags"))
     out = args.out or default_run_dir()
+    configure_logging()
 
     def announce(folder: Path) -> None:
         if not args.quiet:

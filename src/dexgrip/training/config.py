@@ -349,7 +349,9 @@ class PipelineConfig:
                 raise ConfigError(f"run.{k} = {getattr(self, k)}: must be >= {low}")
         for k, allowed in (("start", ORIENT_STARTS), ("reward", ORIENT_REWARDS)):
             if getattr(self.orient, k) not in allowed:
-                raise ConfigError(f"orient.{k} = {getattr(self.orient, k)!r}: choose one of {allowed}")
+                raise ConfigError(
+                    f"orient.{k} = {getattr(self.orient, k)!r}: choose one of {allowed}"
+                )
         set_ = object.__setattr__
         set_(self, "skill", _coerce(self.skill, SkillOverrides))
         set_(self, "per_skill", {s: _coerce(v, SkillOverrides) for s, v in self.per_skill.items()})

@@ -1,0 +1,108 @@
+"""Checks before a run writes anything: its options can be built, and its learned skills can
+be frozen into options once trained.
+
+An :class:`~dexgrip.hierarchy.OptionSet` takes a skill agent only in an observation mode it
+has a space for (``SKILL_OBSERVATION_SPACES``: what ``OptionSet.load`` feeds the agent file),
+and a learned option in that mode must accept the run's ``[option]`` settings; both are
+checked directly, without training or saving anything.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import replace
+
+from dexgrip.constants import SKILLS
+from dexgrip.hierarchy import Option, OptionSet, OptionSetError
+from dexgrip.hierarchy.options import SKILL_OBSERVATION_SPACES
+from dexgrip.training.config import ConfigError, PipelineConfig, SkillOverrides
+
+__all__ = ["check_options", "check_skills_freezable", "freezable_config"]
+
+
+def _given(cfg: PipelineConfig) -> str:
+    """The ``[option]`` values as the user gave them, for an error message."""
+    return ", ".join(f"option.{k}={v!r}" for k, v in cfg.option.items()) or "[option]"
+
+
+def check_options(cfg: PipelineConfig) -> None:
+    """Fail before anything is written if the run's options cannot be built: ``[option]``
+    values the options refuse (:class:`ConfigError` naming them), or an options folder that
+    does not load (:class:`~dexgrip.hierarchy.OptionSetError` naming the file)."""
+    term = dict(cfg.option)
+    try:
+        if cfg.skills == "learned":
+            for s in SKILLS:  # (the observation mode is check_skills_freezable's)
+                Option(s, policy=None, **cfg.learned_option_kwargs(s, observation="measured"))
+        elif cfg.skills == "hand-coded":
+            OptionSet.hand_coded(**term)
+        else:
+            OptionSet.load(cfg.skills).with_termination(**term)
+    except OptionSetError:
+        raise
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"{_given(cfg)}: {exc}; fix the value") from None
+    if cfg.skills == "learned" and cfg.qualify_episodes:
+        try:  # qualification compares every learned skill with its gait and may fall back to it
+            OptionSet.hand_coded(**term)
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(
+                f"{_given(cfg)}: the hand-coded gaits that qualification compares the learned "
+                f"skills with (and falls back to) refuse it: {exc}; fix the value or set "
+                "run.qualify_episodes=0"
+            ) from None
+
+
+def _observation_modes(cfg: PipelineConfig) -> list[str]:
+    """The distinct observation modes of the run's skills, in paper order."""
+    modes = [str(getattr(cfg.skill_config(s), "observation", "measured")) for s in SKILLS]
+    return list(dict.fromkeys(modes))
+
+
+def check_skills_freezable(cfg: PipelineConfig) -> None:
+    """Fail before any training if the skills' agents could not be frozen into options
+    (:class:`ConfigError`): a mode the OptionSet has no agent space for, or learned options
+    that refuse that mode with the run's ``[option]``."""
+    for mode in _observation_modes(cfg):
+        try:
+            if mode not in SKILL_OBSERVATION_SPACES:
+                raise ValueError(f"no skill agent space for observation {mode!r}")
+            for k in SKILLS:  # as freeze_options builds them, in this mode
+                Option(k, None, **cfg.learned_option_kwargs(k, observation=mode))
+        except (OptionSetError, TypeError, ValueError):
+            raise ConfigError(
+                f"skill.observation = {mode!r}: agents trained on it cannot be frozen into "
+                "options by this dexgrip; use --set skill.observation=measured"
+            ) from None
+
+
+def freezable_config(
+    cfg: PipelineConfig, warn: Callable[[str], None] | None = None
+) -> PipelineConfig:
+    """``cfg``, or - if its skills' observation mode cannot be frozen into options and the
+    user did not ask for that mode - ``cfg`` with ``skill.observation = "measured"`` (and a
+    warning). An explicitly requested mode that cannot be frozen is a :class:`ConfigError`.
+    """
+    check_options(cfg)  # an [option] value is not an observation problem
+    try:
+        check_skills_freezable(cfg)
+        return cfg
+    except ConfigError:
+        asked = "observation" in cfg.skill or any(
+            "observation" in v for v in cfg.per_skill.values()
+        )
+        if asked:
+            raise
+    fixed = replace_skill(cfg, observation="measured")
+    check_skills_freezable(fixed)
+    if warn is not None:
+        warn(
+            "dexgrip: the skills' default observation cannot be frozen into options yet; "
+            "learning them on the measured levels (skill.observation = 'measured')"
+        )
+    return fixed
+
+
+def replace_skill(cfg: PipelineConfig, **overrides: object) -> PipelineConfig:
+    """``cfg`` with more ``[skill]`` overrides for every skill."""
+    return replace(cfg, skill=SkillOverrides({**cfg.skill, **overrides}))
