@@ -107,6 +107,13 @@ def add_config_flags(p: argparse.ArgumentParser, *, skills: bool = True) -> None
     )
     g.add_argument("--quick", action="store_true", help="a small budget: a few minutes")
     g.add_argument("--seed", type=seed_int, default=None, help="seed of the whole run (default 0)")
+    _add_high_level_flags(g)
+    if skills:
+        _add_skill_flags(g)
+
+
+def _add_high_level_flags(g: argparse._ArgumentGroup) -> None:
+    """The flags of ``[orient]``, ``[randomize]`` and ``run.checkpoint_every``."""
     g.add_argument(
         "--episodes",
         type=nonneg_int,
@@ -124,7 +131,7 @@ def add_config_flags(p: argparse.ArgumentParser, *, skills: bool = True) -> None
         choices=("on", "off"),
         default=None,
         type=str.lower,
-        help="a second evaluation on randomised grippers ([randomize] ranges; default on)",
+        help="a second evaluation on randomised grippers (default on; [randomize] ranges)",
     )
     g.add_argument(
         "--sensors",
@@ -144,32 +151,32 @@ def add_config_flags(p: argparse.ArgumentParser, *, skills: bool = True) -> None
         default=None,
         help="high-level episodes between checkpoints (default 5)",
     )
-    if skills:
-        g.add_argument(
-            "--workers",
-            type=positive_int,
-            default=None,
-            help="skill training processes (default 2)",
-        )
-        g.add_argument(
-            "--skill-episodes",
-            type=nonneg_int,
-            default=None,
-            help="training episodes per skill (default 3000)",
-        )
-        g.add_argument(
-            "--skill-max-actions",
-            type=nonneg_int,
-            default=None,
-            metavar="N",
-            help="online training actions per skill (default 20000; 0 = episodes only)",
-        )
-        g.add_argument(
-            "--skill-eval-episodes",
-            type=positive_int,
-            default=None,
-            help="greedy evaluation episodes per learned skill (default 20)",
-        )
+
+
+def _add_skill_flags(g: argparse._ArgumentGroup) -> None:
+    """The flags of the skill phase."""
+    g.add_argument(
+        "--workers", type=positive_int, default=None, help="skill training processes (default 2)"
+    )
+    g.add_argument(
+        "--skill-episodes",
+        type=nonneg_int,
+        default=None,
+        help="training episodes per skill (default 3000)",
+    )
+    g.add_argument(
+        "--skill-max-actions",
+        type=nonneg_int,
+        default=None,
+        metavar="N",
+        help="online training actions per skill (default 20000; 0 = episodes only)",
+    )
+    g.add_argument(
+        "--skill-eval-episodes",
+        type=positive_int,
+        default=None,
+        help="greedy evaluation episodes per learned skill (default 20)",
+    )
 
 
 def config_flags_given(args: argparse.Namespace) -> list[str]:
