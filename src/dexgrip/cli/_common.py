@@ -231,12 +231,12 @@ class _StderrHandler(logging.StreamHandler):  # type: ignore[type-arg]
 
 
 def configure_logging() -> None:
-    """The library's log messages (loggers under ``dexgrip``) as plain lines on stderr, from
-    level INFO: what a command shows besides its progress bars."""
+    """The library's warnings (loggers under ``dexgrip``) as plain lines on stderr: what a
+    command shows besides its progress bars and its own output."""
     log = logging.getLogger("dexgrip")
     if not any(isinstance(h, _StderrHandler) for h in log.handlers):
         log.addHandler(_StderrHandler())
-    log.setLevel(logging.INFO)
+    log.setLevel(logging.WARNING)
     log.propagate = False
 
 

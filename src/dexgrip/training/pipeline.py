@@ -106,8 +106,6 @@ __all__ = [
 
 logger = logging.getLogger(__name__)
 
-Progress = Callable[..., Any]
-
 
 # --- skills ----------------------------------------------------------------------------------
 def _skill_job(

@@ -1,0 +1,67 @@
+"""The config tree checks itself: a bad value is one line naming the key and the fix."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import pytest
+
+from dexgrip.training.config import (
+    QUICK,
+    QUICK_CONFIG,
+    ConfigError,
+    OptionOverrides,
+    PipelineConfig,
+    RandomizeSettings,
+    SkillOverrides,
+    dump_toml,
+    resolve,
+    tomllib,
+)
+
+
+@pytest.mark.parametrize(
+    ("build", "needle"),
+    [
+        (lambda: PipelineConfig(workers=0), "run.workers = 0: must be >= 1"),
+        (lambda: PipelineConfig(seed="x"), "run.seed = 'x'"),
+        (lambda: PipelineConfig(skills="learnt"), "run.skills = 'learnt'"),
+        (lambda: replace(PipelineConfig(), qualify_episodes=-1), "run.qualify_episodes"),
+        (lambda: OptionOverrides(max_steps="many"), "option.max_steps = 'many'"),
+        (lambda: SkillOverrides({"alpah": 0.1}), "unknown key 'skill.alpah'"),
+        (lambda: RandomizeSettings(episodes=-1), "randomize.episodes = -1: must be >= 0"),
+        (lambda: RandomizeSettings(sensors="noisy"), "randomize.sensors = 'noisy'"),
+    ],
+)
+def test_a_bad_value_names_its_key(build, needle: str) -> None:
+    with pytest.raises(ConfigError, match=needle.replace(".", r"\.").replace("(", r"\(")) as exc:
+        build()
+    assert "\n" not in str(exc.value)
+
+
+def test_sections_read_as_the_keys_that_are_set() -> None:
+    option = OptionOverrides(max_steps=24)
+    assert option == {"max_steps": 24} and dict(option) == {"max_steps": 24}
+    assert not OptionOverrides() and "max_steps" in option and "quantum" not in option
+    cfg = PipelineConfig(skill={"episodes": 3}, option={"quantum": 2})  # plain mappings too
+    assert isinstance(cfg.skill, SkillOverrides) and cfg.skill == {"episodes": 3}
+    assert isinstance(cfg.option, OptionOverrides) and cfg.option == {"quantum": 2}
+
+
+def test_the_quick_preset_is_a_config_and_its_layer_the_changed_keys() -> None:
+    assert resolve(QUICK) == QUICK_CONFIG
+    assert QUICK["orient"] == {"eval_episodes": 30}
+    assert QUICK["skill"] == {"max_actions": 6000}
+
+
+def test_the_written_toml_reads_back_with_ranges_and_schedules() -> None:
+    cfg = resolve(
+        {
+            "skill": {"epsilon": {"type": "Constant", "value": 0.1}, "lift": {"episodes": 2}},
+            "option": {"max_steps": 24},
+            "randomize": {"ball_mass": [0.08, 0.13], "sensors": "ideal"},
+        }
+    )
+    text = dump_toml(cfg.layer(), "a\nheader")
+    assert text.startswith("# a\n# header\n")
+    assert resolve(tomllib.loads(text)) == cfg
