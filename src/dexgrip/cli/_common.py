@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import os
 import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
+
+from dexgrip.constants import SKILLS
 
 __all__ = [
     "CliError",
@@ -27,8 +30,6 @@ class CliError(Exception):
 
 def skill_name(value: str) -> str:
     """argparse type: one of the eight skill names."""
-    from dexgrip.constants import SKILLS
-
     if value not in SKILLS:
         raise argparse.ArgumentTypeError(
             f"unknown skill {value!r}; choose one of {', '.join(SKILLS)}"
@@ -194,6 +195,8 @@ def config_flags_given(args: argparse.Namespace) -> list[str]:
 
 def build_layer(args: argparse.Namespace, extra: dict[str, Any] | None = None) -> dict[str, Any]:
     """defaults < ``--quick`` < ``--config`` < ``extra`` < flags < ``--set``, merged."""
+    # (the training modules are imported when a command runs, not with the parser: they
+    # take about 0.4 s, which every --help would pay; see cli/run.py)
     from dexgrip.training.config import QUICK, load_toml, merge, parse_set
 
     layer: dict[str, Any] = {}
@@ -272,8 +275,6 @@ def skill_record(agent: Path) -> tuple[Path, dict[str, Any]] | None:
     """``(file, record)`` of a saved skill agent's training record: ``SKILL.json`` beside a
     run's ``skills/SKILL.npz``, or ``config.json`` in a ``train-skill`` folder (with its
     ``skill`` and training ``config``); ``None`` if neither reads."""
-    import json
-
     for meta in (agent.with_suffix(".json"), agent.parent / "config.json"):
         try:
             record = json.loads(meta.read_text(encoding="utf-8"))
@@ -293,7 +294,7 @@ def load_skill_policy(agent: Path | None, skill: str) -> tuple[Any, str]:
     is inferred: 24 observed levels = ``"both"``, 12 = ``"measured"``.
     """
     if agent is None:
-        from dexgrip.envs.scripted import HandCodedSkill
+        from dexgrip.envs.scripted import HandCodedSkill  # (here: not with the parser)
 
         return HandCodedSkill(skill), "measured"
     from dexgrip.agents import load_agent

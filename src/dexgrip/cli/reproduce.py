@@ -52,6 +52,8 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=cmd_reproduce)
 
 
+# The experiments are imported when a command runs, not with the parser (they import the
+# training modules, about 0.4 s that every --help would pay; see cli/run.py).
 def seed_list(value: str) -> tuple[int, ...]:
     """argparse type: seeds as a range ``0-4``, a list ``0,1,2`` or both."""
     from dexgrip.experiments.seeded import parse_seeds

@@ -14,8 +14,12 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 
+from dexgrip.agents.smdp import SMDPDynaQ, SMDPQLearning
+from dexgrip.hierarchy.observation import HighLevelObserver
+from dexgrip.hierarchy.symmetry import mirror_symmetry
 from dexgrip.training.truth import true_success
 
 
@@ -390,8 +394,6 @@ class OrientTrainingConfig:
             raise ValueError(f"known_after={self.known_after} must be >= 1")
         if not (math.isfinite(self.bonus) and self.bonus >= 0):
             raise ValueError(f"bonus={self.bonus!r} must be a finite number >= 0")
-        from dexgrip.hierarchy.observation import HighLevelObserver
-
         # the env's own checks, before anything is trained
         HighLevelObserver(margin=self.margin, quadrant_margin=self.quadrant_margin)
         if self.check_every < 0 or self.check_episodes < 1:
@@ -413,8 +415,6 @@ class OrientTrainingConfig:
 
 def make_orient_agent(env: Any, config: OrientTrainingConfig) -> Any:
     """The high-level agent of ``config`` for an ``OrientEnv``'s spaces."""
-    from dexgrip.agents.smdp import SMDPDynaQ, SMDPQLearning
-
     kwargs: dict[str, Any] = {
         "alpha": config.alpha,
         "gamma": config.gamma,
@@ -423,8 +423,6 @@ def make_orient_agent(env: Any, config: OrientTrainingConfig) -> Any:
         "seed": config.seed,
     }
     if config.algorithm == "SMDPDynaQ":
-        from dexgrip.hierarchy.symmetry import mirror_symmetry
-
         base = env.unwrapped
         mirror = mirror_symmetry(base.observer, base.option_set) if config.symmetry else None
         return SMDPDynaQ(
@@ -440,8 +438,6 @@ def make_orient_agent(env: Any, config: OrientTrainingConfig) -> Any:
 
 def make_orient_env(options: Any, config: OrientTrainingConfig, **kwargs: Any) -> Any:
     """``gym.make("dexgrip/Orient-v0")`` with the start, reward and margins of ``config``."""
-    import gymnasium as gym
-
     return gym.make(
         "dexgrip/Orient-v0",
         options=options,

@@ -30,6 +30,7 @@ import csv
 import io
 import json
 import os
+import shutil
 import time
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
@@ -219,7 +220,7 @@ class RunFolder:
         dead process does not block (the kernel released its lock). The lock file is removed
         when the block ends, so a refused command leaves the folder as it was.
         """
-        try:
+        try:  # (imported here: fcntl exists on POSIX only)
             import fcntl
         except ImportError:  # pragma: no cover - not POSIX: no lock
             yield
@@ -269,8 +270,6 @@ class RunFolder:
 
     def remove_outputs(self) -> None:
         """Delete the files and folders of an earlier run here (for ``--force``)."""
-        import shutil
-
         for name in self.OUTPUT_FILES:
             (self.path / name).unlink(missing_ok=True)
         for name in self.OUTPUT_DIRS:
@@ -359,6 +358,7 @@ class RunFolder:
 
 # --- plots (matplotlib, Agg) -----------------------------------------------------------------
 def _pyplot() -> Any:
+    """pyplot on the Agg backend (imported here: matplotlib is an optional dependency)."""
     try:
         import matplotlib
     except ImportError as exc:
