@@ -131,3 +131,7 @@ SKILLS: tuple[str, ...] = (
 
 #: Frame size (width, height) in pixels of the envs' ``rgb_array`` renders and ``dexgrip render``.
 VIDEO_SIZE: tuple[int, int] = (480, 360)
+
+#: Seconds of gripper time per low-level action in the nominal simulation (the backend's
+#: default control period; randomisation may draw longer ones).
+CONTROL_PERIOD_S = 0.2

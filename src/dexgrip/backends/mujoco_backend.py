@@ -84,7 +84,7 @@ class MujocoBackend(Backend):
         self,
         scene: str = C.DEFAULT_SCENE,
         *,
-        control_period: float = 0.2,
+        control_period: float = C.CONTROL_PERIOD_S,
         substeps: int | None = None,
         noise: SensorNoise | None = None,
         sensors: str | SensorProfile | dict | None = None,

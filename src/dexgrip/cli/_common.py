@@ -3,17 +3,22 @@
 from __future__ import annotations
 
 import argparse
+import json
+import logging
 import os
 import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from dexgrip.constants import SKILLS
+
 __all__ = [
     "CliError",
     "add_config_flags",
     "add_output_flags",
     "build_layer",
+    "configure_logging",
     "echo",
     "skill_name",
 ]
@@ -25,8 +30,6 @@ class CliError(Exception):
 
 def skill_name(value: str) -> str:
     """argparse type: one of the eight skill names."""
-    from dexgrip.constants import SKILLS
-
     if value not in SKILLS:
         raise argparse.ArgumentTypeError(
             f"unknown skill {value!r}; choose one of {', '.join(SKILLS)}"
@@ -105,7 +108,19 @@ def add_config_flags(p: argparse.ArgumentParser, *, skills: bool = True) -> None
     )
     g.add_argument("--quick", action="store_true", help="a small budget: a few minutes")
     g.add_argument("--seed", type=seed_int, default=None, help="seed of the whole run (default 0)")
-    g.add_argument("--episodes", type=nonneg_int, default=None, help="high-level training episodes")
+    _add_high_level_flags(g)
+    if skills:
+        _add_skill_flags(g)
+
+
+def _add_high_level_flags(g: argparse._ArgumentGroup) -> None:
+    """The flags of ``[orient]``, ``[randomize]`` and ``run.checkpoint_every``."""
+    g.add_argument(
+        "--episodes",
+        type=nonneg_int,
+        default=None,
+        help="high-level training episodes (default 60)",
+    )
     g.add_argument(
         "--eval-episodes",
         type=nonneg_int,
@@ -117,7 +132,7 @@ def add_config_flags(p: argparse.ArgumentParser, *, skills: bool = True) -> None
         choices=("on", "off"),
         default=None,
         type=str.lower,
-        help="a second evaluation on randomised grippers ([randomize] ranges; default on)",
+        help="a second evaluation on randomised grippers (default on; [randomize] ranges)",
     )
     g.add_argument(
         "--sensors",
@@ -126,7 +141,10 @@ def add_config_flags(p: argparse.ArgumentParser, *, skills: bool = True) -> None
         help="sensor profile of the randomised evaluation (default realistic)",
     )
     g.add_argument(
-        "--start", choices=("rest", "grasp", "mixed"), default=None, help="high-level start"
+        "--start",
+        choices=("rest", "grasp", "mixed"),
+        default=None,
+        help="high-level start posture (default rest)",
     )
     g.add_argument(
         "--checkpoint-every",
@@ -134,26 +152,32 @@ def add_config_flags(p: argparse.ArgumentParser, *, skills: bool = True) -> None
         default=None,
         help="high-level episodes between checkpoints (default 5)",
     )
-    if skills:
-        g.add_argument(
-            "--workers", type=positive_int, default=None, help="skill training processes (2)"
-        )
-        g.add_argument(
-            "--skill-episodes", type=nonneg_int, default=None, help="training episodes per skill"
-        )
-        g.add_argument(
-            "--skill-max-actions",
-            type=nonneg_int,
-            default=None,
-            metavar="N",
-            help="online training actions per skill (default 20000; 0 = episodes only)",
-        )
-        g.add_argument(
-            "--skill-eval-episodes",
-            type=positive_int,
-            default=None,
-            help="greedy evaluation episodes per learned skill (default 20)",
-        )
+
+
+def _add_skill_flags(g: argparse._ArgumentGroup) -> None:
+    """The flags of the skill phase."""
+    g.add_argument(
+        "--workers", type=positive_int, default=None, help="skill training processes (default 2)"
+    )
+    g.add_argument(
+        "--skill-episodes",
+        type=nonneg_int,
+        default=None,
+        help="training episodes per skill (default 3000)",
+    )
+    g.add_argument(
+        "--skill-max-actions",
+        type=nonneg_int,
+        default=None,
+        metavar="N",
+        help="online training actions per skill (default 20000; 0 = episodes only)",
+    )
+    g.add_argument(
+        "--skill-eval-episodes",
+        type=positive_int,
+        default=None,
+        help="greedy evaluation episodes per learned skill (default 20)",
+    )
 
 
 def config_flags_given(args: argparse.Namespace) -> list[str]:
@@ -171,6 +195,8 @@ def config_flags_given(args: argparse.Namespace) -> list[str]:
 
 def build_layer(args: argparse.Namespace, extra: dict[str, Any] | None = None) -> dict[str, Any]:
     """defaults < ``--quick`` < ``--config`` < ``extra`` < flags < ``--set``, merged."""
+    # (the training modules are imported when a command runs, not with the parser: they
+    # take about 0.4 s, which every --help would pay; see cli/run.py)
     from dexgrip.training.config import QUICK, load_toml, merge, parse_set
 
     layer: dict[str, Any] = {}
@@ -189,6 +215,32 @@ def build_layer(args: argparse.Namespace, extra: dict[str, Any] | None = None) -
             flags.setdefault(table, {})[key] = v
     layer = merge(layer, flags)
     return merge(layer, parse_set(getattr(args, "set", None)))
+
+
+class _StderrHandler(logging.StreamHandler):  # type: ignore[type-arg]
+    """Writes to whatever ``sys.stderr`` is when a record comes (tests replace it)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.setFormatter(logging.Formatter("%(message)s"))
+
+    @property  # type: ignore[override]
+    def stream(self) -> Any:
+        return sys.stderr
+
+    @stream.setter
+    def stream(self, value: Any) -> None:
+        pass
+
+
+def configure_logging() -> None:
+    """The library's warnings (loggers under ``dexgrip``) as plain lines on stderr: what a
+    command shows besides its progress bars and its own output."""
+    log = logging.getLogger("dexgrip")
+    if not any(isinstance(h, _StderrHandler) for h in log.handlers):
+        log.addHandler(_StderrHandler())
+    log.setLevel(logging.WARNING)
+    log.propagate = False
 
 
 def echo(msg: str = "", *, file: Any = None) -> None:
@@ -223,8 +275,6 @@ def skill_record(agent: Path) -> tuple[Path, dict[str, Any]] | None:
     """``(file, record)`` of a saved skill agent's training record: ``SKILL.json`` beside a
     run's ``skills/SKILL.npz``, or ``config.json`` in a ``train-skill`` folder (with its
     ``skill`` and training ``config``); ``None`` if neither reads."""
-    import json
-
     for meta in (agent.with_suffix(".json"), agent.parent / "config.json"):
         try:
             record = json.loads(meta.read_text(encoding="utf-8"))
@@ -244,7 +294,7 @@ def load_skill_policy(agent: Path | None, skill: str) -> tuple[Any, str]:
     is inferred: 24 observed levels = ``"both"``, 12 = ``"measured"``.
     """
     if agent is None:
-        from dexgrip.envs.scripted import HandCodedSkill
+        from dexgrip.envs.scripted import HandCodedSkill  # (here: not with the parser)
 
         return HandCodedSkill(skill), "measured"
     from dexgrip.agents import load_agent

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from dexgrip.cli._common import CliError, echo, positive_int, seed_int
+from dexgrip.cli._common import CliError, configure_logging, echo, positive_int, seed_int
 
 EPILOG = """examples:
   dexgrip reproduce fig5 --seeds 0-4               # tabular agents on rotate_right, 5 seeds
@@ -52,6 +52,8 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=cmd_reproduce)
 
 
+# The experiments are imported when a command runs, not with the parser (they import the
+# training modules, about 0.4 s that every --help would pay; see cli/run.py).
 def seed_list(value: str) -> tuple[int, ...]:
     """argparse type: seeds as a range ``0-4``, a list ``0,1,2`` or both."""
     from dexgrip.experiments.seeded import parse_seeds
@@ -72,6 +74,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     out = args.out or Path("runs") / args.figure
     if args.seed is not None and args.figure != "timing":
         raise CliError(f"--seed is for timing; {args.figure} takes --seeds, e.g. --seeds 0-4")
+    configure_logging()
     if args.figure in ("fig5", "fig6"):
         _check_out(out, args.force)
         paths = _run_band_figure(args, out)
