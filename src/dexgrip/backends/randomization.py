@@ -10,6 +10,7 @@ range.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any
 
@@ -125,7 +126,7 @@ class PhysicsRanges:
         return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> PhysicsRanges:
+    def from_dict(cls, data: Mapping[str, Any]) -> PhysicsRanges:
         """Ranges from a mapping of field names (missing ones keep their defaults)."""
         known = {f.name for f in fields(cls)}
         unknown = set(data) - known

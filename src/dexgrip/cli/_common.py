@@ -217,14 +217,14 @@ def build_layer(args: argparse.Namespace, extra: dict[str, Any] | None = None) -
     return merge(layer, parse_set(getattr(args, "set", None)))
 
 
-class _StderrHandler(logging.StreamHandler):  # type: ignore[type-arg]
+class _StderrHandler(logging.StreamHandler):
     """Writes to whatever ``sys.stderr`` is when a record comes (tests replace it)."""
 
     def __init__(self) -> None:
         super().__init__()
         self.setFormatter(logging.Formatter("%(message)s"))
 
-    @property  # type: ignore[override]
+    @property
     def stream(self) -> Any:
         return sys.stderr
 

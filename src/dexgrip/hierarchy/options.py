@@ -99,6 +99,13 @@ class Policy(Protocol):
     def act(self, obs: Any, greedy: bool = False) -> int: ...
 
 
+class SettingsOnlyPolicy:
+    """Stands in for a policy where only an option's settings are built and checked."""
+
+    def act(self, obs: Any, greedy: bool = False) -> int:
+        raise RuntimeError("SettingsOnlyPolicy cannot act; give the option a real policy")
+
+
 @dataclass(frozen=True)
 class Option:
     """A frozen skill policy plus its termination rule.

@@ -34,7 +34,13 @@ else:  # pragma: no cover - Python 3.10
 from dexgrip.backends.randomization import PhysicsRanges
 from dexgrip.backends.sensors import SENSOR_PROFILES
 from dexgrip.constants import SKILLS
-from dexgrip.hierarchy.options import Option, hand_coded_option, learned_defaults, option_overrides
+from dexgrip.hierarchy.options import (
+    Option,
+    SettingsOnlyPolicy,
+    hand_coded_option,
+    learned_defaults,
+    option_overrides,
+)
 from dexgrip.training.hierarchical import OrientTrainingConfig
 from dexgrip.training.skill_config import SkillTrainingConfig, default_config
 
@@ -172,26 +178,27 @@ def skill_keys() -> list[str]:
 @dataclass(frozen=True, eq=False, repr=False)
 class SkillOverrides(Mapping[str, Any]):
     """``[skill]`` or ``[skill.NAME]``: :class:`SkillTrainingConfig` fields that replace the
-    skill's tuned default (:func:`~dexgrip.training.skill_config.default_config`); ``values`` holds
-    only the keys that are set. ``max_actions = 0`` (TOML has no null) means episodes only."""
+    skill's tuned default (:func:`~dexgrip.training.skill_config.default_config`);
+    ``set_keys`` holds only the keys that are set. ``max_actions = 0`` (TOML has no null)
+    means episodes only."""
 
-    values: Mapping[str, Any] = field(default_factory=dict)
+    set_keys: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "values", copy.deepcopy(dict(self.values)))
+        object.__setattr__(self, "set_keys", copy.deepcopy(dict(self.set_keys)))
         known = skill_keys()
-        for k in self.values:
+        for k in self.set_keys:
             if k not in known:
                 raise ConfigError(f"unknown key 'skill.{k}'; known: {', '.join(known)}")
 
     def __getitem__(self, key: str) -> Any:
-        return self.values[key]
+        return self.set_keys[key]
 
     def __iter__(self) -> Iterator[str]:
-        return iter(self.values)
+        return iter(self.set_keys)
 
     def __len__(self) -> int:
-        return len(self.values)
+        return len(self.set_keys)
 
     def __eq__(self, other: object) -> bool:
         return Mapping.__eq__(self, other)
@@ -199,7 +206,7 @@ class SkillOverrides(Mapping[str, Any]):
     __hash__ = None  # type: ignore[assignment]
 
     def __repr__(self) -> str:
-        return f"SkillOverrides({dict(self.values)!r})"
+        return f"SkillOverrides({dict(self.set_keys)!r})"
 
 
 def _skill_tables(
@@ -423,7 +430,8 @@ class PipelineConfig:
             if self.skills == "learned":  # (the skill's own mode is checked when a run starts)
                 kwargs = self.learned_option_kwargs(s, observation="measured")
                 mode = str(self.skill_config(s).observation)
-                out[s]["learned"] = {**Option(s, None, **kwargs).settings(), "observation": mode}
+                settings = Option(s, SettingsOnlyPolicy(), **kwargs).settings()
+                out[s]["learned"] = {**settings, "observation": mode}
         return out
 
     def layer(self) -> dict[str, Any]:

@@ -43,6 +43,12 @@ class OrientEpisodes:
     def __len__(self) -> int:
         return int(self.success.size)
 
+    def _truth(self) -> np.ndarray:
+        """``true_success`` as an array (``__post_init__`` fills a missing one with NaN)."""
+        if self.true_success is None:
+            return np.full(self.success.size, np.nan)
+        return self.true_success
+
     @classmethod
     def from_rows(cls, rows: list[list[Any]] | list[tuple[Any, ...]]) -> OrientEpisodes:
         """From rows of (high-level, low-level, drops, success, return, greedy changes[, true
@@ -50,7 +56,7 @@ class OrientEpisodes:
         if any(len(r) not in (6, 7) for r in rows):
             raise ValueError("episode rows must have 6 or 7 columns")
         full = [list(r) + [None] * (7 - len(r)) for r in rows]  # a resumed older checkpoint
-        cols = list(zip(*full, strict=True)) if full else [[]] * 7
+        cols: list[tuple[Any, ...]] = list(zip(*full, strict=True)) if full else [()] * 7
         truth = cols[6]
         return cls(
             high_level_actions=np.asarray(cols[0], dtype=np.int64),
@@ -72,7 +78,7 @@ class OrientEpisodes:
                 bool(self.success[k]),
                 float(self.returns[k]),
                 int(self.greedy_changes[k]),
-                _truth_cell(self.true_success[k]),
+                _truth_cell(self._truth()[k]),
             ]
             for k in range(len(self))
         ]
@@ -99,7 +105,7 @@ class OrientEpisodes:
         changed = np.flatnonzero(self.greedy_changes)
         return int(changed[-1] + 1) if changed.size else 0
 
-    def summary(self) -> dict[str, float]:
+    def summary(self) -> dict[str, float | None]:
         """The headline numbers: success rate, medians, drops per attempt."""
         n = max(len(self), 1)
         return {
@@ -118,7 +124,8 @@ class OrientEpisodes:
     @property
     def true_success_rate(self) -> float | None:
         """Share of episodes truly ending in the goal (None when none could be scored)."""
-        scored = self.true_success[np.isfinite(self.true_success)]
+        truth = self._truth()
+        scored = truth[np.isfinite(truth)]
         return float(scored.mean()) if scored.size else None
 
 
@@ -443,6 +450,7 @@ def make_orient_env(options: Any, config: OrientTrainingConfig, **kwargs: Any) -
         options=options,
         start=config.start,
         reward=config.reward,
-        **config.margins(),
+        margin=config.margin,
+        quadrant_margin=config.quadrant_margin,
         **kwargs,
     )

@@ -14,7 +14,7 @@ from dataclasses import replace
 
 from dexgrip.constants import SKILLS
 from dexgrip.hierarchy import Option, OptionSet, OptionSetError
-from dexgrip.hierarchy.options import SKILL_OBSERVATION_SPACES
+from dexgrip.hierarchy.options import SKILL_OBSERVATION_SPACES, SettingsOnlyPolicy
 from dexgrip.training.config import ConfigError, PipelineConfig, SkillOverrides
 
 __all__ = ["check_options", "check_skills_freezable", "freezable_config"]
@@ -33,7 +33,8 @@ def check_options(cfg: PipelineConfig) -> None:
     try:
         if cfg.skills == "learned":
             for s in SKILLS:  # (the observation mode is check_skills_freezable's)
-                Option(s, policy=None, **cfg.learned_option_kwargs(s, observation="measured"))
+                kwargs = cfg.learned_option_kwargs(s, observation="measured")
+                Option(s, policy=SettingsOnlyPolicy(), **kwargs)
         elif cfg.skills == "hand-coded":
             OptionSet.hand_coded(**term)
         else:
@@ -68,7 +69,7 @@ def check_skills_freezable(cfg: PipelineConfig) -> None:
             if mode not in SKILL_OBSERVATION_SPACES:
                 raise ValueError(f"no skill agent space for observation {mode!r}")
             for k in SKILLS:  # as freeze_options builds them, in this mode
-                Option(k, None, **cfg.learned_option_kwargs(k, observation=mode))
+                Option(k, SettingsOnlyPolicy(), **cfg.learned_option_kwargs(k, observation=mode))
         except (OptionSetError, TypeError, ValueError):
             raise ConfigError(
                 f"skill.observation = {mode!r}: agents trained on it cannot be frozen into "

@@ -111,7 +111,7 @@ class OptionLedger(gym.Wrapper):
 
     def step(self, action: Any) -> Any:
         a = int(action)
-        started = bool(self.env.unwrapped.action_mask()[a])
+        started = bool(self.env.unwrapped.action_mask()[a])  # type: ignore[attr-defined]
         obs, reward, terminated, truncated, info = self.env.step(action)
         if started:
             self.runs[-1][a] += 1
@@ -162,9 +162,8 @@ def trial_in_context(
     the tasks of a trial of ``n``.
     """
     for option in options:
-        rng = getattr(option.policy, "rng", None)
-        if isinstance(rng, np.random.Generator):
-            option.policy.rng = np.random.default_rng(seed)
+        if isinstance(getattr(option.policy, "rng", None), np.random.Generator):
+            setattr(option.policy, "rng", np.random.default_rng(seed))  # noqa: B010
     env = OptionLedger(gym.make("dexgrip/Orient-v0", options=options, **dict(env_kwargs or {})))
     policy = ExploringRulePolicy(explore, seed + 1)  # its own stream, not the starts'
     try:
@@ -315,7 +314,8 @@ def qualify_options(
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
     sizes = (episodes,) if confirm_episodes <= episodes else (episodes, confirm_episodes)
-    kwargs = {"seed": seed, "explore": explore, "env_kwargs": dict(env_kwargs or {})}
+    kwargs: dict[str, Any] = {"seed": seed, "explore": explore}
+    kwargs["env_kwargs"] = dict(env_kwargs or {})
     chosen = list(OptionSet.hand_coded(**(hand_overrides or {})))
     base = trial_in_context(OptionSet(chosen), episodes, **kwargs)
     report = []
