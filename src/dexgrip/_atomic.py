@@ -18,6 +18,8 @@ from typing import Any
 
 import numpy as np
 
+from dexgrip._version import __version__
+
 __all__ = [
     "atomic_write_bytes",
     "atomic_write_csv",
@@ -116,8 +118,6 @@ def read_format_json(
     Anything else raises ``error`` with one line naming ``path`` and ``what`` it should be
     (``fix``, e.g. ``"; delete it"``, is appended).
     """
-    from dexgrip._version import __version__
-
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:

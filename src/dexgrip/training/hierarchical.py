@@ -347,12 +347,10 @@ class OrientTrainingConfig:
         q_init: initial Q values (0 is optimistic: rewards are negative).
         start: ``"rest"``, ``"grasp"`` or ``"mixed"`` start postures.
         reward: ``"per_step"`` (default: -1 per low-level step, so an option costs its
-            duration) or ``"per_option"`` (the paper: -1 per high-level action). Measured with
-            first hand-coded gaits, 60 episodes, 40 evaluation episodes: per_step 97.5% success,
-            median 9 / 82 actions; per_option 92.5%, 10.5 / 107.5 (docs/results.md).
-        eval_episodes: greedy evaluation episodes on new random orientations. 1000: the
-            target of at most 0.5% drops needs them (at 200 one drop is already 0.5%, and a
-            learned option that dropped the ball in 0.75% of 400 tasks dropped none of 200).
+            duration) or ``"per_option"`` (the paper: -1 per high-level action). Per step, the
+            high level prefers the options that cost fewer low-level actions.
+        eval_episodes: greedy evaluation episodes on new random orientations. A drop rate
+            target of 0.5% needs about 1000 of them: at 200, one drop is already 0.5%.
         known_after: SMDPDynaQ only: tries before an option's model is trusted.
         bonus: SMDPDynaQ only: exploration bonus ``bonus / sqrt(tries)`` added to known
             options' rewards when choosing what to try (0 = none). 10 (in low-level steps):
@@ -361,9 +359,8 @@ class OrientTrainingConfig:
         symmetry: SMDPDynaQ only: when every option is a hand-coded gait, count each
             transition also as a sample of its mirror image
             (:func:`dexgrip.hierarchy.symmetry.mirror_symmetry`; the gripper and its gaits
-            are mirror symmetric, a learned option is not). Over 24 seeds of hand-coded
-            options: robust after a median of 11 episodes instead of 16, stable after 12.5
-            instead of 17.5 (docs/results.md).
+            are mirror symmetric, a learned option is not), so each try teaches two
+            state-option pairs.
         margin: hysteresis (deg) of the on-top and heading-ok states (``OrientEnv``).
         quadrant_margin: hysteresis (deg) of the quadrants (``OrientEnv``).
         check_every: training episodes between checks of the greedy policy on fixed starts

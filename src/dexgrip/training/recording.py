@@ -20,6 +20,8 @@ import numpy as np
 from dexgrip._version import __version__
 from dexgrip.backends.sensors import SENSOR_PROFILES
 from dexgrip.envs.observations import agent_observation
+from dexgrip.envs.scripted import HandCodedSkill
+from dexgrip.hierarchy.rule import QuadrantRulePolicy
 from dexgrip.training.datasets import LAYOUT_VERSION, EpisodeRecord, write_dataset
 
 __all__ = [
@@ -53,8 +55,6 @@ class GaitPolicy:
     name = "gait"
 
     def __init__(self, skill: str) -> None:
-        from dexgrip.envs.scripted import HandCodedSkill
-
         self.gait = HandCodedSkill(skill)
 
     def reset(self) -> None:
@@ -117,8 +117,6 @@ class RulePolicy:
     name = "rule"
 
     def __init__(self, options: str = "") -> None:
-        from dexgrip.hierarchy.rule import QuadrantRulePolicy
-
         self.rule = QuadrantRulePolicy()
         self.options = options
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import math
 from collections.abc import Sequence
 from pathlib import Path
@@ -37,8 +38,6 @@ def plot_robustness(rows: Sequence[dict[str, Any]], path: Path) -> Path:
     bottom.legend(fontsize=8)
     bottom.set_xticks(list(x), conditions, rotation=60, ha="right", fontsize=8)
     fig.tight_layout()
-    import io
-
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=100)
     plt.close(fig)
