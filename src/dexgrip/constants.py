@@ -116,6 +116,10 @@ IR_READINGS: dict[str, IrReadings] = {
 
 #: Postures every backend can reset to (keyframe names in the model).
 POSTURES: tuple[str, ...] = ("rest", "grasp")
+#: Where a high-level episode starts (``"mixed"``: either posture) and how it is rewarded
+#: (``"per_option"``: -1 per high-level action, the paper; ``"per_step"``: -1 per low-level one).
+ORIENT_STARTS: tuple[str, ...] = ("rest", "grasp", "mixed")
+ORIENT_REWARDS: tuple[str, ...] = ("per_option", "per_step")
 
 #: The eight skills = the paper's high-level actions 1-8, in order.
 SKILLS: tuple[str, ...] = (
@@ -131,6 +135,13 @@ SKILLS: tuple[str, ...] = (
 
 #: Frame size (width, height) in pixels of the envs' ``rgb_array`` renders and ``dexgrip render``.
 VIDEO_SIZE: tuple[int, int] = (480, 360)
+
+#: Seeds drawn for sub-episodes and backends lie in ``[0, SEED_BOUND)``.
+SEED_BOUND = 2**31 - 1
+
+#: Unit factors: millimetres per metre, milliseconds per second.
+MM_PER_M = 1000.0
+MS_PER_S = 1000.0
 
 #: Seconds of gripper time per low-level action in the nominal simulation (the backend's
 #: default control period; randomisation may draw longer ones).

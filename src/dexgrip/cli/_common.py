@@ -11,7 +11,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from dexgrip.constants import SKILLS
+from dexgrip.constants import ORIENT_STARTS, SKILLS
 
 __all__ = [
     "CliError",
@@ -142,7 +142,7 @@ def _add_high_level_flags(g: argparse._ArgumentGroup) -> None:
     )
     g.add_argument(
         "--start",
-        choices=("rest", "grasp", "mixed"),
+        choices=ORIENT_STARTS,
         default=None,
         help="high-level start posture (default rest)",
     )
@@ -233,13 +233,13 @@ class _StderrHandler(logging.StreamHandler):
         pass
 
 
-def configure_logging() -> None:
-    """The library's warnings (loggers under ``dexgrip``) as plain lines on stderr: what a
-    command shows besides its progress bars and its own output."""
+def configure_logging(level: int = logging.WARNING) -> None:
+    """The library's records from ``level`` up (loggers under ``dexgrip``) as plain lines on
+    stderr: what a command shows besides its progress bars and its own output."""
     log = logging.getLogger("dexgrip")
     if not any(isinstance(h, _StderrHandler) for h in log.handlers):
         log.addHandler(_StderrHandler())
-    log.setLevel(logging.WARNING)
+    log.setLevel(level)
     log.propagate = False
 
 

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from dexgrip.cli._common import CliError, echo, positive_int, require_file, seed_int, skill_name
+from dexgrip.constants import ORIENT_STARTS
 
 # the layers below are imported inside the commands: startup time (see dexgrip.cli)
 
@@ -35,7 +36,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--skill", type=skill_name, default=None, help="evaluate this skill instead")
     p.add_argument("--episodes", type=positive_int, default=200, help="episodes (default 200)")
     p.add_argument("--seed", type=seed_int, default=12345, help="seed of the starts")
-    p.add_argument("--start", choices=("rest", "grasp", "mixed"), default=None, help="start")
+    p.add_argument("--start", choices=ORIENT_STARTS, default=None, help="start")
     p.add_argument(
         "--task-prob",
         type=probability,

@@ -25,8 +25,22 @@ import gymnasium as gym
 import numpy as np
 
 from dexgrip._atomic import replace_marked
-from dexgrip.cli._common import CliError, echo, positive_int, seed_int, skill_name
-from dexgrip.constants import ACTOR_NAMES, ACTORS_PER_FINGER, DEFAULT_SCENE, N_FINGERS, actor_index
+from dexgrip.cli._common import (
+    CliError,
+    configure_logging,
+    echo,
+    positive_int,
+    seed_int,
+    skill_name,
+)
+from dexgrip.constants import (
+    ACTOR_NAMES,
+    ACTORS_PER_FINGER,
+    DEFAULT_SCENE,
+    MM_PER_M,
+    N_FINGERS,
+    actor_index,
+)
 
 # the layers below are imported inside the commands: startup time (see dexgrip.cli)
 
@@ -42,7 +56,6 @@ EPILOG = """examples:
   dexgrip hw fault-table --write docs/can_protocol.md
 """
 
-MM_PER_M = 1000.0
 
 #: Largest ``hw jog --deg``, degrees: a jog is a small test move, not a way around the limits.
 JOG_MAX_DEG = 10.0
@@ -55,7 +68,9 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         "hw",
         help="the gripper over CAN: check, jog, run a policy, conformance, simulated controller, "
         "session logs, the contract's tables",
-        description=__doc__,
+        description="Drive the real gripper's CECX controller over CAN (python-can), or a "
+        "simulated controller behind the same contract; check, jog, run a policy, test "
+        "conformance, decode session logs and write the contract's tables.",
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -412,7 +427,7 @@ def cmd_sim_controller(args: argparse.Namespace) -> int:
     from dexgrip.backends.base import Backend
     from dexgrip.backends.can import SimulatedController
 
-    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING)
+    configure_logging(logging.INFO if args.verbose else logging.WARNING)
     backend: Backend
     if args.physics == "toy":
         from dexgrip.backends.can.testing import ToyGripper

@@ -26,7 +26,7 @@ from dexgrip.cli import (
     sweep,
     train_skill,
 )
-from dexgrip.cli._common import CliError
+from dexgrip.cli._common import CliError, configure_logging
 
 __all__ = ["build_parser", "main"]
 
@@ -79,6 +79,7 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the console script; returns the exit code."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    configure_logging()
     try:
         return int(args.func(args))
     except KeyboardInterrupt:

@@ -9,11 +9,10 @@ from typing import Any
 import gymnasium as gym
 
 from dexgrip.cli._common import CliError, echo, positive_int, seed_int, skill_name
-from dexgrip.constants import VIDEO_SIZE
+from dexgrip.constants import MS_PER_S, VIDEO_SIZE
 
 # the layers below are imported inside the commands: startup time (see dexgrip.cli)
 
-MS_PER_S = 1000.0
 
 EPILOG = """examples:
   dexgrip render --skill rotate_right --steps 40 --out rr.mp4     # hand-coded gait

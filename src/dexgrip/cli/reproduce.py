@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from dexgrip.cli._common import CliError, configure_logging, echo, positive_int, seed_int
+from dexgrip.cli._common import CliError, echo, positive_int, seed_int
 
 EPILOG = """examples:
   dexgrip reproduce fig5 --seeds 0-4               # tabular agents on rotate_right, 5 seeds
@@ -74,7 +74,6 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     out = args.out or Path("runs") / args.figure
     if args.seed is not None and args.figure != "timing":
         raise CliError(f"--seed is for timing; {args.figure} takes --seeds, e.g. --seeds 0-4")
-    configure_logging()
     if args.figure in ("fig5", "fig6"):
         _check_out(out, args.force)
         paths = _run_band_figure(args, out)

@@ -13,7 +13,6 @@ from dexgrip.cli._common import (
     add_output_flags,
     build_layer,
     config_flags_given,
-    configure_logging,
     echo,
 )
 
@@ -91,7 +90,6 @@ def _execute(args: argparse.Namespace, extra: dict[str, Any], command: str) -> i
     else:
         cfg = resolve(build_layer(args, extra), source=str(args.config or "flags"))
     out = args.out or default_run_dir()
-    configure_logging()
 
     def announce(folder: Path) -> None:
         if not args.quiet:

@@ -161,13 +161,21 @@ def add_skills_parser(sub: argparse._SubParsersAction) -> None:
         epilog=SKILLS_EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("out", type=Path, help="folder for SKILL.npz, SKILL.json and results.json")
+    p.add_argument(
+        "out", type=Path, help="folder for SKILL.npz, SKILL.csv, SKILL.json and results.json"
+    )
     p.add_argument("--skills", default="all", help="comma-separated names or 'all'")
     p.add_argument("--workers", type=positive_int, default=2, help="parallel training processes")
     p.add_argument("--eval-episodes", type=positive_int, default=30, help="episodes per policy")
     p.add_argument("--seed", type=seed_int, default=0, help="training seed")
     p.add_argument("--eval-seed", type=seed_int, default=123, help="evaluation seed")
-    p.add_argument("--max-actions", type=positive_int, default=None, help="override max_actions")
+    p.add_argument(
+        "--max-actions",
+        type=nonneg_int,
+        default=None,
+        metavar="N",
+        help="online training actions per skill (default 20000; 0 = episodes only)",
+    )
     p.add_argument("--no-demos", action="store_true", help="no hand-coded initial policy")
     p.add_argument(
         "--observation",
@@ -260,7 +268,7 @@ def cmd_train_skills(args: argparse.Namespace) -> int:
     )
     over: dict[str, Any] = {"seed": args.seed}
     if args.max_actions is not None:
-        over["max_actions"] = args.max_actions
+        over["max_actions"] = args.max_actions or None  # 0: episodes only, as in train-skill
     if args.no_demos:
         over["demo_episodes"] = 0
     if args.observation is not None:

@@ -17,7 +17,14 @@ from dexgrip.backends.randomization import (
     require_randomizable,
 )
 from dexgrip.backends.sensors import SensorProfile
-from dexgrip.constants import DEFAULT_SCENE, IR_READINGS, N_ACTORS
+from dexgrip.constants import (
+    DEFAULT_SCENE,
+    IR_READINGS,
+    MM_PER_M,
+    N_ACTORS,
+    SEED_BOUND,
+    VIDEO_SIZE,
+)
 from dexgrip.envs.actions import LATERAL_MODES, N_ACTIONS, ActionMapping, LateralMode
 from dexgrip.envs.levels import N_LEVELS, LevelGrid
 from dexgrip.envs.observations import SKILL_ENV_OBS_MODES
@@ -29,10 +36,6 @@ from dexgrip.rotations import random_quat, rotation_vector_between
 RENAMED_KWARGS = {"gamma": "lift_height", "epsilon": "step_reward"}
 #: A warm-up that loses the ball is redrawn this many times, then the episode starts without.
 WARMUP_RETRIES = 10
-#: Exclusive upper bound of the seeds the env draws for its backend (and wrappers for theirs).
-SEED_BOUND = 2**31 - 1
-#: Metres to millimetres (the progress terms of lift and lower).
-M_TO_MM = 1000.0
 
 
 class SkillEnv(gym.Env[np.ndarray, np.int64]):
@@ -159,7 +162,7 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
         sensors: str | SensorProfile | dict[str, Any] | None = None,
         randomize: bool | str | dict[str, Any] | PhysicsRanges | None = None,
         render_mode: str | None = None,
-        render_size: tuple[int, int] = (480, 360),
+        render_size: tuple[int, int] = VIDEO_SIZE,
         **renamed: Any,
     ) -> None:
         _refuse_renamed(renamed)
@@ -428,14 +431,15 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
             terms = {
                 "fall": -1.0 if fell else 0.0,
                 "lifted": 0.0 if fell else self.step_reward,
-                "progress": M_TO_MM * max(descent, 0.0),
+                "progress": MM_PER_M * max(descent, 0.0),
             }
             done = fell or self._on_bottom(height)
             return terms, angle, fell, done
         dropped = self._held and self._lost_grip(height)
         if lifted:
             self._held = True
-            progress = angle if kind == "rotate" else M_TO_MM * self._lift(height, prev.ball_height)
+            lift_mm = MM_PER_M * self._lift(height, prev.ball_height)
+            progress = angle if kind == "rotate" else lift_mm
             terms = {"below_gamma": 0.0, "lifted": self.step_reward, "progress": progress}
         else:
             terms = {"below_gamma": -1.0, "lifted": 0.0, "progress": 0.0}

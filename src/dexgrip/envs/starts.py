@@ -28,8 +28,21 @@ from dexgrip.envs.scripted import HandCodedSkill
 from dexgrip.envs.skill_env import SEED_BOUND, SkillEnv
 from dexgrip.envs.skills import ROTATIONS
 
-__all__ = ["START_RETRIES", "SkillStarts", "TaskStart", "start_env_kwargs"]
+__all__ = [
+    "CHAIN_STEPS",
+    "MAX_CONTINUES",
+    "START_RETRIES",
+    "TASK_OPTIONS",
+    "SkillStarts",
+    "TaskStart",
+    "start_env_kwargs",
+]
 
+#: Defaults of the starts (the skill training config's too): most actions of a predecessor's
+#: gait, most options after the lift in a task start, longest run of continued episodes.
+CHAIN_STEPS = 30
+TASK_OPTIONS = 3
+MAX_CONTINUES = 3
 #: A task or chained start that loses the ball is redrawn this many times, then the next kind.
 START_RETRIES = 5
 #: Actions of ``lower`` as a predecessor: enough to put the ball down on the seat.
@@ -66,11 +79,11 @@ class SkillStarts(gym.Wrapper):
         *,
         warmup_steps: int = 0,
         chain_prob: float = 0.0,
-        chain_steps: int = 30,
+        chain_steps: int = CHAIN_STEPS,
         task_prob: float = 0.0,
         task_start: TaskStart | None = None,
         continue_prob: float = 0.0,
-        max_continues: int = 3,
+        max_continues: int = MAX_CONTINUES,
     ) -> None:
         super().__init__(env)
         skill_env = env.unwrapped

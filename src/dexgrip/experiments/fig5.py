@@ -37,6 +37,7 @@ from dexgrip.experiments.seeded import (
 )
 from dexgrip.training.demonstrations import seed_from_demonstrations
 from dexgrip.training.loop import train
+from dexgrip.training.skill_trainer import DEMO_SEED_OFFSET
 from dexgrip.training.skill_training_env import make_skill_env
 
 __all__ = [
@@ -54,8 +55,6 @@ SKILL = "rotate_right"
 DEFAULT_EPISODES = 500
 #: Hand-coded rollouts that seed a warm-started table (the grasp start varies little).
 DEMO_EPISODES = 20
-#: Offset of the demonstrations' seed from the run's (as in the skill trainer).
-DEMO_SEED_OFFSET = 7919
 CSV_COLUMNS = ("label", "algorithm", "alpha", "gamma", "epsilon", "lam", *CURVE_COLUMNS)
 
 

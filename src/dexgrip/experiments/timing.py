@@ -17,7 +17,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-from dexgrip.constants import SKILLS
+from dexgrip.constants import CONTROL_PERIOD_S, SKILLS
 from dexgrip.training.config import QUICK, merge, resolve
 from dexgrip.training.pipeline import run_pipeline
 from dexgrip.training.run_folder import (
@@ -38,7 +38,7 @@ COLUMNS = ("part", "wall_seconds", "env_steps", "gripper_seconds", "paper_hours"
 def timing_rows(summary: dict[str, Any]) -> list[list[Any]]:
     """Rows of the table from a run's ``summary.json``."""
     t = summary["timing"]
-    period = float(t.get("control_period_s", 0.2))
+    period = float(t.get("control_period_s", CONTROL_PERIOD_S))
     rows: list[list[Any]] = []
     skills = summary.get("skills") or {}
     for s in SKILLS:

@@ -52,7 +52,7 @@ from dexgrip._atomic import atomic_write_json, read_format_json
 from dexgrip._version import __version__
 from dexgrip.agents import AgentFileError, load_agent
 from dexgrip.agents.base import BaseAgent
-from dexgrip.constants import ACTOR_KINDS, N_ACTORS, SKILLS
+from dexgrip.constants import ACTOR_KINDS, CONTROL_PERIOD_S, N_ACTORS, SKILLS
 from dexgrip.envs.actions import N_ACTIONS
 from dexgrip.envs.levels import N_LEVELS
 from dexgrip.envs.observations import OPTION_VIEWS, agent_observation, agent_observation_space
@@ -167,8 +167,9 @@ class Option:
         if self.max_steps > MAX_OPTION_STEPS:
             raise ValueError(
                 f"option {self.skill}: max_steps={self.max_steps} is more than "
-                f"{MAX_OPTION_STEPS} low-level steps ({MAX_OPTION_STEPS * 0.2:.0f} s of the "
-                "gripper); use a smaller max_steps"
+                f"{MAX_OPTION_STEPS} low-level steps "
+                f"({MAX_OPTION_STEPS * CONTROL_PERIOD_S:.0f} s of the gripper); "
+                "use a smaller max_steps"
             )
         trained_for = getattr(self.policy, "labels", {}).get("skill")
         if isinstance(self.policy, BaseAgent) and trained_for not in (None, self.skill):

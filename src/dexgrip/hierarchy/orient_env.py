@@ -17,7 +17,14 @@ from dexgrip.backends.randomization import (
     require_randomizable,
 )
 from dexgrip.backends.sensors import SensorProfile
-from dexgrip.constants import N_ACTORS, SKILLS, VIDEO_SIZE
+from dexgrip.constants import (
+    N_ACTORS,
+    ORIENT_REWARDS,
+    ORIENT_STARTS,
+    SEED_BOUND,
+    SKILLS,
+    VIDEO_SIZE,
+)
 from dexgrip.envs.actions import pair_to_action
 from dexgrip.envs.levels import N_LEVELS
 from dexgrip.envs.skill_env import SkillEnv, own_backend
@@ -30,9 +37,9 @@ from dexgrip.hierarchy.observation import (
 from dexgrip.hierarchy.options import Option, OptionSet, as_option_set, homing_action
 from dexgrip.rotations import random_quat
 
-STARTS = ("rest", "grasp", "mixed")
+STARTS = ORIENT_STARTS
 PAUSE_ACTION = pair_to_action(7, 7)
-REWARDS = ("per_option", "per_step")
+REWARDS = ORIENT_REWARDS
 #: The spaces of every ``OrientEnv`` (a high-level agent must have been made for them).
 ORIENT_OBSERVATION_SPACE = spaces.Discrete(N_STATES)
 ORIENT_ACTION_SPACE = spaces.Discrete(len(SKILLS))
@@ -228,7 +235,7 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
         if self.randomize is not None:
             self.physics = draw_physics(self.backend, self.randomize, self.np_random)
         state = self.backend.reset(
-            start, ball_quat=quat, seed=int(self.np_random.integers(2**31 - 1))
+            start, ball_quat=quat, seed=int(self.np_random.integers(SEED_BOUND))
         )
         self._reading = state
         self._last_euler = None

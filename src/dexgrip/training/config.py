@@ -33,7 +33,7 @@ else:  # pragma: no cover - Python 3.10
 
 from dexgrip.backends.randomization import PhysicsRanges
 from dexgrip.backends.sensors import SENSOR_PROFILES
-from dexgrip.constants import SKILLS
+from dexgrip.constants import ORIENT_REWARDS, ORIENT_STARTS, SKILLS
 from dexgrip.hierarchy.options import (
     Option,
     SettingsOnlyPolicy,
@@ -64,8 +64,6 @@ __all__ = [
 SKILL_MODES = ("learned", "hand-coded")
 #: The tables of a config file, in the order they are written.
 TABLES = ("run", "orient", "skill", "option", "randomize")
-ORIENT_STARTS = ("rest", "grasp", "mixed")
-ORIENT_REWARDS = ("per_option", "per_step")
 
 
 class ConfigError(ValueError):
@@ -309,6 +307,8 @@ def _coerce(value: Any, cls: type) -> Any:
         return RandomizeSettings.from_table(value, "randomize")
     if cls is SkillOverrides:
         return SkillOverrides(value)
+    if cls is OptionOverrides:
+        return OptionOverrides.from_table(value, "option")
     return cls(**value)
 
 

@@ -19,6 +19,7 @@ import numpy as np
 
 from dexgrip._version import __version__
 from dexgrip.backends.sensors import SENSOR_PROFILES
+from dexgrip.constants import SEED_BOUND
 from dexgrip.envs.observations import agent_observation
 from dexgrip.envs.scripted import HandCodedSkill
 from dexgrip.hierarchy.rule import QuadrantRulePolicy
@@ -202,7 +203,7 @@ def record_episodes(
     rng = np.random.default_rng(seed)
     done = 0
     while done < steps:
-        episode_seed = int(rng.integers(2**31 - 1))
+        episode_seed = int(rng.integers(SEED_BOUND))
         obs, info = env.reset(seed=episode_seed)
         policy.reset()
         meta = _episode_meta(env, policy, info)

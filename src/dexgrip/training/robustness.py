@@ -18,7 +18,7 @@ import numpy as np
 
 from dexgrip.backends.mujoco_backend import MujocoBackend
 from dexgrip.backends.randomization import NOMINAL, PhysicsRanges
-from dexgrip.constants import SKILLS
+from dexgrip.constants import MM_PER_M, SKILLS
 from dexgrip.envs.skill_env import SkillEnv
 from dexgrip.hierarchy.options import Option, OptionSet
 from dexgrip.hierarchy.orient_env import OrientEnv
@@ -109,7 +109,7 @@ def skill_metrics(
                 if terminated or truncated:
                     break
             if skill in ("lift", "lower"):
-                turned = 1000.0 * abs(info["height"] - start_height)
+                turned = MM_PER_M * abs(info["height"] - start_height)
             dropped = bool(info["dropped"]) and skill != "lower"
             drops += int(dropped or (skill == "lower" and info["reward_terms"].get("fall", 0) < 0))
             progress.append(turned / steps)

@@ -20,6 +20,8 @@ from dexgrip.agents.schedules import (
 from dexgrip.agents.tabular import TRACE_KINDS
 from dexgrip.envs.observations import check_view
 from dexgrip.envs.skills import skill_spec
+from dexgrip.envs.starts import CHAIN_STEPS, MAX_CONTINUES, TASK_OPTIONS
+from dexgrip.registration import SKILL_TRAINING_MAX_EPISODE_STEPS
 
 __all__ = [
     "ALGORITHMS",
@@ -110,14 +112,14 @@ class SkillTrainingConfig:
     trace: str = "replacing"
     q_init: float = 0.0
     episodes: int = 1000
-    max_steps: int = 40
+    max_steps: int = SKILL_TRAINING_MAX_EPISODE_STEPS
     warmup_steps: int = 0
     chain_prob: float = 0.5
-    chain_steps: int = 30
+    chain_steps: int = CHAIN_STEPS
     task_prob: float = 0.0
-    task_options: int = 3
+    task_options: int = TASK_OPTIONS
     continue_prob: float = 0.0
-    max_continues: int = 3
+    max_continues: int = MAX_CONTINUES
     drop_penalty: float = -10.0
     progress_clip: float | None = None
     grasp_bonus: float = 0.0
@@ -255,7 +257,7 @@ def default_config(skill: str, **overrides: Any) -> SkillTrainingConfig:
         lam=0.8,
         trace="replacing",
         episodes=3000,
-        max_steps=40,
+        max_steps=SKILL_TRAINING_MAX_EPISODE_STEPS,
         warmup_steps=3,
         chain_prob=0.5,
         chain_steps=12,

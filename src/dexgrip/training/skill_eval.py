@@ -9,10 +9,13 @@ from typing import Any
 
 import numpy as np
 
+from dexgrip.constants import MM_PER_M
 from dexgrip.envs.actions import N_ACTIONS
 from dexgrip.envs.observations import agent_observation
-from dexgrip.envs.skill_env import M_TO_MM, SEED_BOUND, SkillEnv
+from dexgrip.envs.skill_env import SEED_BOUND, SkillEnv
 from dexgrip.envs.skills import skill_spec
+from dexgrip.envs.starts import CHAIN_STEPS, TASK_OPTIONS
+from dexgrip.registration import SKILL_TRAINING_MAX_EPISODE_STEPS
 from dexgrip.training.skill_config import SkillTrainingConfig
 from dexgrip.training.skill_training_env import make_skill_env
 
@@ -125,9 +128,9 @@ def _run_episode(env: Any, policy: Any, kind: str, goal: float, seed: int | None
     if kind == "rotate":
         progress = turned
     elif kind == "lift":
-        progress = M_TO_MM * (info["height"] - h0)
+        progress = MM_PER_M * (info["height"] - h0)
     else:
-        progress = M_TO_MM * max(h0 - info["height"], 0.0)
+        progress = MM_PER_M * max(h0 - info["height"], 0.0)
     return _Episode(ret / steps, progress, steps, dropped, goal_at)
 
 
@@ -139,10 +142,10 @@ def evaluate_skill(
     seed: int,
     warmup_steps: int = 3,
     chain_prob: float = 0.5,
-    chain_steps: int = 30,
+    chain_steps: int = CHAIN_STEPS,
     task_prob: float = 0.0,
-    task_options: int = 3,
-    max_steps: int = 40,
+    task_options: int = TASK_OPTIONS,
+    max_steps: int = SKILL_TRAINING_MAX_EPISODE_STEPS,
     observation: str = "measured",
     env_kwargs: Mapping[str, Any] | None = None,
 ) -> SkillMetrics:

@@ -19,9 +19,16 @@ import numpy as np
 from dexgrip.envs.observations import AgentView
 from dexgrip.envs.shaping import SkillShaping
 from dexgrip.envs.skill_env import SEED_BOUND, SkillEnv
-from dexgrip.envs.starts import SkillStarts, start_env_kwargs
+from dexgrip.envs.starts import (
+    CHAIN_STEPS,
+    MAX_CONTINUES,
+    TASK_OPTIONS,
+    SkillStarts,
+    start_env_kwargs,
+)
 from dexgrip.hierarchy import OptionSet, OrientEnv
 from dexgrip.hierarchy.rule import ExploringRulePolicy
+from dexgrip.registration import SKILL_TRAINING_MAX_EPISODE_STEPS
 
 __all__ = ["TASK_EXPLORE", "HierarchyHandOver", "make_skill_env", "skill_training_env"]
 
@@ -41,7 +48,7 @@ class HierarchyHandOver:
     the task not yet done, so the skill may continue from there.
     """
 
-    def __init__(self, skill_env: SkillEnv, task_options: int = 3) -> None:
+    def __init__(self, skill_env: SkillEnv, task_options: int = TASK_OPTIONS) -> None:
         is_int = isinstance(task_options, int | np.integer) and not isinstance(task_options, bool)
         if not (is_int and task_options >= 0):
             raise ValueError(f"task_options must be an integer >= 0, got {task_options!r}")
@@ -76,11 +83,11 @@ def skill_training_env(
     *,
     warmup_steps: int = 0,
     chain_prob: float = 0.0,
-    chain_steps: int = 30,
+    chain_steps: int = CHAIN_STEPS,
     task_prob: float = 0.0,
-    task_options: int = 3,
+    task_options: int = TASK_OPTIONS,
     continue_prob: float = 0.0,
-    max_continues: int = 3,
+    max_continues: int = MAX_CONTINUES,
     drop_penalty: float = 0.0,
     progress_clip: float | None = None,
     grasp_bonus: float = 0.0,
@@ -89,6 +96,11 @@ def skill_training_env(
 ) -> gym.Env:
     """``dexgrip/SkillTraining-v0``'s entry point: ``SkillEnv(skill, **skill_env_kwargs)``
     with varied starts, shaping and the agent's ``observation`` view (no time limit)."""
+    if "max_steps" in skill_env_kwargs:
+        raise TypeError(
+            "dexgrip/SkillTraining-v0 takes no max_steps=; pass gym.make(..., "
+            "max_episode_steps=N) (or use make_skill_env(skill, max_steps=N))"
+        )
     env = SkillEnv(skill, **skill_env_kwargs)
     starts = SkillStarts(
         env,
@@ -109,7 +121,7 @@ def skill_training_env(
 def make_skill_env(
     skill: str,
     *,
-    max_steps: int = 40,
+    max_steps: int = SKILL_TRAINING_MAX_EPISODE_STEPS,
     env_kwargs: Mapping[str, Any] | None = None,
     **training: Any,
 ) -> gym.Env:
