@@ -10,7 +10,7 @@ the hand-coded high level with ``--explore`` random options
 its one-by-one acceptance). Prints a Markdown table: success, drops in all tasks, the
 median low-level actions per task, and the runs of the swapped-in skill with the drops charged
 to them. The learned options are frozen as today's
-``dexgrip.training.pipeline.learned_option`` freezes them (a run frozen before
+``dexgrip.training.freezing.learned_option`` freezes them (a run frozen before
 ``home_at_end`` ended them with ``--learned home_at_end=false --learned
 stop_at_home=true``), with the ``--learned`` changes.
 """

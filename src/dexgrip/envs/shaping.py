@@ -56,7 +56,8 @@ class SkillShaping(gym.Wrapper):
             self.grasp_levels()  # before any episode: this reset disturbs nothing
 
     def grasp_levels(self) -> np.ndarray:
-        """Commanded levels of the ``grasp`` posture (read once from a reset to it)."""
+        """Commanded levels of the ``grasp`` posture, read once from a reset to it: the first
+        call resets the wrapped env, so make it before an episode (``__init__`` does)."""
         if self._grasp_levels is None:
             _, info = self.skill_env.reset(seed=GRASP_LEVELS_SEED, options={"posture": "grasp"})
             self._grasp_levels = np.asarray(info["levels"]).copy()

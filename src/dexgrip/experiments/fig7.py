@@ -25,11 +25,11 @@ from dexgrip.training.config import resolve
 from dexgrip.training.pipeline import run_pipeline
 from dexgrip.training.run_folder import (
     RunFolder,
-    _pyplot,
-    _save,
     atomic_write_csv,
     atomic_write_json,
+    pyplot,
     read_csv,
+    save_figure,
 )
 
 __all__ = ["CSV_COLUMNS", "plot_fig7", "run_fig7"]
@@ -126,7 +126,7 @@ def run_fig7(
 
 def plot_fig7(csv_path: str | os.PathLike[str], png_path: str | os.PathLike[str]) -> Path:
     """High-level actions per learning episode: every seed thin, their mean thick."""
-    plt = _pyplot()
+    plt = pyplot()
     data = read_csv(csv_path)
     seeds = np.unique(data["seed"])
     fig, ax = plt.subplots(figsize=(7, 4.2))
@@ -148,4 +148,4 @@ def plot_fig7(csv_path: str | os.PathLike[str], png_path: str | os.PathLike[str]
     ax.set_title("Fig. 7: high-level actions per learning episode")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
-    return _save(fig, plt, png_path)
+    return save_figure(fig, plt, png_path)

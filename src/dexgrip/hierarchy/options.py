@@ -253,7 +253,7 @@ _TERMINATION_KEYS = tuple(
 
 
 #: Settings of an option around a learned skill unless told otherwise
-#: (``dexgrip.training.pipeline.learned_option``): it hands over at a high-level state change
+#: (``dexgrip.training.freezing.learned_option``): it hands over at a high-level state change
 #: and steps its fingers back to the grasp levels first. Waiting for the policy to come back
 #: to them by itself (``stop_at_home``) can leave a learned lift pausing off them until
 #: ``max_steps``, and the gaits after it then fail

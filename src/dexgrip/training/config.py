@@ -576,11 +576,6 @@ def resolve(layer: Mapping[str, Any], *, source: str = "config") -> PipelineConf
     return cfg
 
 
-def orient_only(cfg: PipelineConfig, **orient: Any) -> PipelineConfig:
-    """``cfg`` with other orient settings."""
-    return replace(cfg, orient=replace(cfg.orient, **orient))
-
-
 # --- writing ---------------------------------------------------------------------------------
 def _without_none(value: Any) -> Any:
     if isinstance(value, Mapping):

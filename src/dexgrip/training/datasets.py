@@ -198,7 +198,7 @@ class EpisodeRecord:
 
     def buffer(self, episode_id: int, seed: int | None) -> Any:
         """Minari's ``EpisodeBuffer`` of this episode."""
-        from minari.data_collector import EpisodeBuffer
+        from minari.data_collector import EpisodeBuffer  # optional: the dataset extra
 
         return EpisodeBuffer(
             id=episode_id,
@@ -216,6 +216,7 @@ class EpisodeRecord:
 def dataset_path(dataset_id: str) -> Path:
     """Folder of ``dataset_id`` under Minari's root (``MINARI_DATASETS_PATH``)."""
     require_minari()
+    # here: minari is optional (the dataset extra), checked by require_minari() first
     from minari.dataset.minari_dataset import parse_dataset_id
     from minari.storage.datasets_root_dir import get_dataset_path
 
@@ -244,7 +245,7 @@ def check_new(dataset_id: str, *, force: bool = False) -> Path:
 def datasets_root() -> Path:
     """Minari's local root: ``MINARI_DATASETS_PATH``, else ``~/.minari/datasets``."""
     require_minari()
-    from minari.storage.datasets_root_dir import get_dataset_path
+    from minari.storage.datasets_root_dir import get_dataset_path  # optional (see above)
 
     return Path(get_dataset_path())
 
@@ -267,6 +268,7 @@ def write_dataset(
     Returns the :class:`minari.MinariDataset`.
     """
     minari = require_minari()
+    # here: minari is optional (the dataset extra), checked by require_minari() first
     from minari.dataset.minari_storage import MinariStorage
     from minari.namespace import create_namespace, list_local_namespaces
 

@@ -357,7 +357,7 @@ class RunFolder:
 
 
 # --- plots (matplotlib, Agg) -----------------------------------------------------------------
-def _pyplot() -> Any:
+def pyplot() -> Any:
     """pyplot on the Agg backend (imported here: matplotlib is an optional dependency)."""
     try:
         import matplotlib
@@ -382,7 +382,7 @@ def plot_skill_curves(
     curves: Mapping[str, Mapping[str, np.ndarray]], path: str | os.PathLike[str], block: int = 25
 ) -> Path:
     """Fig. 5 style: reward per step, mean over blocks of ``block`` episodes, one line each."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 4.2))
     for label, c in curves.items():
         x, y = block_means(c["reward_per_step"], block)
@@ -391,14 +391,14 @@ def plot_skill_curves(
     ax.set_ylabel(f"reward per step (mean of {block} episodes)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
-    return _save(fig, plt, path)
+    return save_figure(fig, plt, path)
 
 
 def plot_high_level(
     curves: Mapping[str, Mapping[str, np.ndarray]], path: str | os.PathLike[str]
 ) -> Path:
     """Fig. 7 style: high-level actions per learning episode, one line per run."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 4.2))
     for label, c in curves.items():
         ep = np.asarray(c["episode"]) + 1
@@ -408,10 +408,10 @@ def plot_high_level(
     ax.grid(alpha=0.3)
     if any(curves):
         ax.legend(fontsize=7)
-    return _save(fig, plt, path)
+    return save_figure(fig, plt, path)
 
 
-def _save(fig: Any, plt: Any, path: str | os.PathLike[str]) -> Path:
+def save_figure(fig: Any, plt: Any, path: str | os.PathLike[str]) -> Path:
     buf = io.BytesIO()
     fig.tight_layout()
     fig.savefig(buf, format="png", dpi=120)
