@@ -323,6 +323,38 @@ def test_skills_must_be_freezable_before_training() -> None:
         freezable_config(resolve({"skill": {"observation": "commanded"}}))
 
 
+@pytest.mark.parametrize("mode", ["measured", "commanded", "both"])
+def test_preflight_says_what_freezing_an_untrained_agent_does(mode: str, tmp_path: Path) -> None:
+    """The pre-flight check builds no agent; its verdict must match a real freeze and load of
+    an untrained agent of every skill in that observation mode."""
+    from dexgrip.envs.observations import OPTION_VIEWS
+    from dexgrip.hierarchy import OptionSet
+    from dexgrip.training.config import ConfigError
+    from dexgrip.training.freezing import learned_option
+    from dexgrip.training.pipeline import check_skills_freezable
+    from dexgrip.training.skill_trainer import make_agent
+    from dexgrip.training.skill_training_env import make_skill_env
+
+    cfg = resolve({"skill": {"observation": mode}})
+    try:
+        check_skills_freezable(cfg)
+        preflight_ok = True
+    except ConfigError:
+        preflight_ok = False
+    try:
+        for skill in SKILLS:
+            scfg = cfg.skill_config(skill)
+            env = make_skill_env(skill, observation=mode)
+            make_agent(env, scfg).save(tmp_path / f"{skill}.npz")
+            env.close()
+        options = OptionSet([learned_option(tmp_path, s, cfg) for s in SKILLS])
+        OptionSet.load(options.save(tmp_path / "options"))
+        frozen = True
+    except (TypeError, ValueError):
+        frozen = False
+    assert preflight_ok == frozen == (mode in OPTION_VIEWS)
+
+
 def test_twist_initiation_reaches_the_frozen_options(tmp_path: Path) -> None:
     from dexgrip.hierarchy import OptionSet
 
