@@ -294,6 +294,50 @@ def test_controller_reboot_while_active_forces_reactivation() -> None:
         be.advance()
 
 
+def test_a_rebooted_controller_sends_its_new_boot_id_first() -> None:
+    sent: list[tuple[int, can.Message]] = []
+
+    def record(msg: can.Message) -> tuple[can.Message]:
+        sent.append((ctl.stats["reboots"], msg))  # the controller thread: reboots done so far
+        return (msg,)
+
+    ctl = SimulatedController(
+        ToyGripper(), interface="virtual", channel=unique_channel(), tx_filter=record
+    )
+    with ctl:
+        boot = ctl.boot_id
+        assert ctl.wait_until(lambda c: c.stats["refresh_bursts"] >= 2)  # feedback flowing
+        ctl.reboot()
+        assert ctl.wait_until(lambda c: c.stats["refresh_bursts"] >= 4 and c.boot_id != boot)
+    first = next(m for n, m in sent if n == 1)  # frames of one node arrive in this order
+    assert first.arbitration_id == FrameId.CONTROLLER_HEARTBEAT
+    assert Codec().decode(first).signals["BootId"] == ctl.boot_id != boot
+
+
+def test_a_reboot_whose_heartbeats_are_lost_is_adopted_by_the_next_reset() -> None:
+    """The status shows the restart first (echo 0 or READY): the error waits for a heartbeat to
+    name it, and reset() adopts the new boot id before it re-activates (before: the heartbeat
+    came after the re-activation and the next advance() failed)."""
+    tx = Switch()
+    settings = {**FAST, "connect_timeout": 1.0}  # the longest wait for a heartbeat
+    with sim_rig(controller={"tx_filter": tx}, backend=settings) as (ctl, be):
+        s = be.reset("grasp")
+        be.advance()
+        boot = ctl.boot_id
+        tx.drop = {FrameId.CONTROLLER_HEARTBEAT}  # every heartbeat lost until the reset
+        ctl.reboot()
+        assert ctl.wait_until(lambda c: c.boot_id != boot and c.state == ControllerState.READY)
+        with pytest.raises(HardwareError, match="controller left ACTIVE"):
+            for _ in range(20):
+                be.command(s.actor_targets)
+                be.advance()
+        assert ctl.state != ControllerState.ACTIVE
+        tx.drop = set()
+        be.reset("grasp")
+        assert be.stats["controller_changes"] == 1 and ctl.state == ControllerState.ACTIVE
+        be.advance()
+
+
 def test_controller_restarted_with_another_protocol_version_is_refused() -> None:
     with sim_rig(backend=FAST) as (ctl, be):
         be.reset("grasp")

@@ -35,7 +35,7 @@ from collections import Counter
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 import can
 import numpy as np
@@ -265,6 +265,12 @@ class CanBackend(Backend):
         self._ctrl_heartbeat_time = -math.inf
         self._boot_id: int | None = None
         self._controller_change: str | None = None  # reboot / version change seen
+        self._ctrl_heartbeats = 0  # ControllerHeartbeat frames received
+        self._status_heartbeats = 0  # ... of them before the latest ControllerStatus
+        self._status_echoed = False  # a status echoed a counter since the boot id was adopted
+        # a status hinted at a reboot (echo back to 0): the heartbeats seen by then; re-activate
+        # only after a later heartbeat has told the boot id (frames of one node keep their order)
+        self._reboot_hint: int | None = None
         self.controller_version: tuple[int, int] | None = None
         self._pc_hb_counter = 0
         self._estop_counter = 0
@@ -608,6 +614,11 @@ class CanBackend(Backend):
                 echoing = st if st is not None and int(st["CounterEcho"]) == counter else None
                 if echoing is not None:
                     self._raise_if_controller_holds(echoing)
+                if self._reboot_hint is not None:  # echo 0 = nothing received since boot
+                    self._raise_controller_left(
+                        "controller left ACTIVE without being told (it echoes counter 0: "
+                        "nothing received since boot): rebooted; call reset() to re-activate"
+                    )
                 if (
                     echoing is not None
                     and float(echoing["CommandAge"]) >= cfg.control_period - _AGE_ROUNDING
@@ -970,10 +981,21 @@ class CanBackend(Backend):
                 self._fingers_since_status = 0
                 self._status = s
                 self._status_time = now
+                self._status_heartbeats = self._ctrl_heartbeats
+                if int(s["CounterEcho"]) != COUNTER_NONE:
+                    self._status_echoed = True
+                elif (
+                    self._status_echoed
+                    and self._reboot_hint is None
+                    and not self._controller_change
+                ):
+                    # echo 0 = nothing received since boot: the controller restarted
+                    self._reboot_hint = self._ctrl_heartbeats
                 if int(s["State"]) == ControllerState.ESTOP:
                     src = enum_member(EStopSource, s["StopSource"])
                     self._latch_stop(f"emergency stop latched in the controller ({src.name})", src)
             elif fid == FrameId.CONTROLLER_HEARTBEAT:
+                self._ctrl_heartbeats += 1
                 self._on_controller_heartbeat(s)
                 self._ctrl_heartbeat = s
                 self._ctrl_heartbeat_time = now
@@ -1043,10 +1065,21 @@ class CanBackend(Backend):
         self.controller_version = version
         self._boot_id = int(hb["BootId"])
         self._controller_change = None
+        self._reboot_hint = None
+        self._status_echoed = False
 
     def _accept_controller_change(self) -> None:
-        """activate()/reset() after a reboot: adopt the new boot id (refuse another version)."""
+        """activate()/reset() after a reboot: adopt the new boot id (refuse another version).
+
+        After a hint of a reboot in the status (echo back to 0), first waits for a heartbeat
+        received after it, so that the boot id and version compared are the new ones."""
         with self._cond:
+            if self._reboot_hint is not None:
+                self._await_heartbeat_after(self._reboot_hint, "re-activate")
+                if self._controller_change is None:  # echo 0 but the same BootId
+                    log.warning("controller echoes counter 0 but kept BootId %s", self._boot_id)
+                    self._reboot_hint = None
+                    self._status_echoed = False
             if self._controller_change is None or self._ctrl_heartbeat is None:
                 return
             log.warning("%s: re-activating", self._controller_change)
@@ -1055,6 +1088,20 @@ class CanBackend(Backend):
             # feedback from before the reboot must not count
             self._finger_echo = [-1] * N_FINGERS
             self._just_reset = False
+
+    def _await_heartbeat_after(self, seen: int, what: str) -> None:
+        """Called under ``_cond``: wait (``connect_timeout``) for a ControllerHeartbeat after
+        the first ``seen`` ones; it was sent after every frame received before it."""
+        timeout = self.config.connect_timeout
+        ok = self._cond.wait_for(
+            lambda: self._rx_error is not None or self._ctrl_heartbeats > seen, timeout=timeout
+        )
+        self._raise_if_rx_error()
+        if not ok:
+            raise HardwareError(
+                f"cannot {what}: the controller left ACTIVE (a restart?), and no "
+                f"ControllerHeartbeat came since to tell its BootId within {timeout} s"
+            )
 
     def _wait_out_boot(self, what: str) -> None:
         timeout = self.config.boot_timeout
@@ -1197,11 +1244,26 @@ class CanBackend(Backend):
                 f"{_fault_names(int(st['Faults']))}); it holds the last targets"
             )
         if state in _NOT_ACTIVE_STATES:
-            raise HardwareError(
+            self._raise_controller_left(
                 f"controller left ACTIVE without being told (it reports "
                 f"{ControllerState(state).name}): rebooted or deactivated elsewhere; it ignores "
                 "the commands; call reset() to re-activate"
             )
+
+    def _raise_controller_left(self, why: str) -> NoReturn:
+        """Called under ``_cond`` when the status shows the controller out of ACTIVE: wait for a
+        heartbeat sent after that status, so that a reboot is named by its BootId or version
+        (and reset() adopts it) however late the heartbeat comes; then raise."""
+        seen = self._status_heartbeats
+        self._cond.wait_for(
+            lambda: self._rx_error is not None or self._ctrl_heartbeats > seen,
+            timeout=self.config.connect_timeout,
+        )
+        self._raise_if_rx_error()
+        if self._ctrl_heartbeats <= seen and self._reboot_hint is None:
+            self._reboot_hint = seen  # reset() waits for that heartbeat
+        self._raise_if_controller_changed()
+        raise HardwareError(why)
 
     def _fresh_imu(self) -> ImuSample | None:
         sample = self.imu.latest()

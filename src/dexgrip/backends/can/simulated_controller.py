@@ -23,11 +23,12 @@ not while a lock-step command set is being assembled (at most ``assembly_timeout
 fingers already echo the new counter before its tick has moved them.
 
 It follows the state table of ``docs/can_protocol.md``: BOOT (``boot_time`` wall seconds,
-frames ignored, heartbeats only, a new ``BootId``) -> READY; READY -> ACTIVE only on a POSITION
-command with ``FaultReset=1`` (the PC's activation); Mode IDLE/HOLD -> READY with the targets in
-force frozen. Controller-side watchdog: in ``ACTIVE``, no command frame for ``command_timeout``
-wall seconds, or (once one was seen) no PC heartbeat for ``heartbeat_timeout``, trips it: state
-``HOLD`` (the targets in force are frozen, so a grasped ball stays grasped) and a fault bit.
+frames ignored, heartbeats only, a new ``BootId`` in the first frame sent) -> READY; READY ->
+ACTIVE only on a POSITION command with ``FaultReset=1`` (the PC's activation); Mode IDLE/HOLD
+-> READY with the targets in force frozen. Controller-side watchdog: in ``ACTIVE``, no command
+frame for ``command_timeout`` wall seconds, or (once one was seen) no PC heartbeat for
+``heartbeat_timeout``, trips it: state ``HOLD`` (the targets in force are frozen, so a grasped
+ball stays grasped) and a fault bit.
 Hardware faults (:meth:`SimulatedController.inject_fault`, :meth:`set_encoder_fault`) enter
 ``FAULT``, holding. ``FaultReset=1`` with ``Mode=POSITION`` clears latched faults whose cause is
 gone and enters ACTIVE when none is left. An emergency stop (from the PC, a PcHeartbeat with
@@ -329,10 +330,8 @@ class SimulatedController:
         cfg = self.config
         try:
             now = time.monotonic()
-            self._boot(now)
-            self._next_heartbeat = now
+            self._boot(now)  # sends the first heartbeat
             self._next_tick = now + self._tick_wall()
-            self._send_heartbeat()
             self._send_burst()
             while not self._stop.is_set():
                 now = time.monotonic()
@@ -384,6 +383,10 @@ class SimulatedController:
         self._boot_until = now + self.config.boot_time
         if self.config.boot_time <= 0:
             self._set_state(ControllerState.READY)
+        # The first frame after a start is a heartbeat with the new BootId: frames of one node
+        # arrive in order, so the PC knows of the reboot before any feedback from after it.
+        self._send_heartbeat()
+        self._next_heartbeat = now + self.config.heartbeat_period
 
     def _service(self, now: float) -> None:
         cfg = self.config

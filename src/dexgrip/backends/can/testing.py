@@ -476,15 +476,6 @@ def _recover(key: str, ctl: SimulatedController, be: CanBackend, tx: Switch, rx:
     elif key == "internal":
         ctl.reboot()  # only a restart clears INTERNAL
         ctl.wait_until(lambda c: c.state == ControllerState.READY and not c.faults)
-    if key in ("internal", "reboot"):  # the PC has heard the new boot id before it resets
-        with be._cond:
-            be._cond.wait_for(
-                lambda: (
-                    be._ctrl_heartbeat is not None
-                    and int(be._ctrl_heartbeat["BootId"]) == ctl.boot_id
-                ),
-                timeout=1.0,
-            )
     elif key == "encoder":
         ctl.set_encoder_fault(4, present=False)
     elif key == "operator_stop":
