@@ -225,7 +225,10 @@ FAULT_TABLE: tuple[FaultCase, ...] = (
     FaultCase(
         "reboot",
         "controller reboots while connected",
-        "ControllerHeartbeat.BootId changes, or state BOOT/READY while active (<= 0.1 s)",
+        (
+            "ControllerHeartbeat.BootId changes, or status BOOT/READY or echo 0 while active, "
+            "then the next heartbeat (<= 0.1 s)"
+        ),
         "HardwareError `controller rebooted`, hold; activate() or reset() re-activates",
         r"controller (rebooted|left ACTIVE)",
     ),
