@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import can
@@ -57,15 +57,21 @@ class Spy(can.Listener):
 
     def __init__(self) -> None:
         self.frames: list[can.Message] = []
-        self._lock = threading.Lock()
+        self._lock = threading.Condition()
 
     def on_message_received(self, msg: can.Message) -> None:
         with self._lock:
             self.frames.append(msg)
+            self._lock.notify_all()
 
     def ids(self, fid: int) -> list[can.Message]:
         with self._lock:
             return [m for m in self.frames if m.arbitration_id == fid]
+
+    def wait_for(self, predicate: Callable[[Spy], bool], timeout: float = 5.0) -> bool:
+        """Block until ``predicate(self)`` holds (its notifier thread may lag behind)."""
+        with self._lock:
+            return self._lock.wait_for(lambda: predicate(self), timeout=timeout)
 
 
 # --- the state machine -----------------------------------------------------------------------
@@ -149,9 +155,17 @@ def test_pc_stop_is_confirmed_retried_and_in_the_heartbeat() -> None:
             be.reset("grasp")
             be.emergency_stop()  # returns only once the controller reports ESTOP
             assert ctl.state == ControllerState.ESTOP and ctl.estop_source == EStopSource.PC
-            assert rx.event.is_set()
-            hb = [Codec().decode(m) for m in spy.ids(FrameId.PC_HEARTBEAT)]
-            assert hb and hb[-1].signals["State"] == PcState.ESTOP  # not ACTIVE
+            # the stop may be confirmed through the heartbeat before the controller thread has
+            # taken the lost first frame in: wait for it, and for the spy's notifier thread
+            assert rx.event.wait(timeout=5.0)
+
+            def states(spy: Spy) -> list[float]:
+                return [Codec().decode(m).signals["State"] for m in spy.ids(FrameId.PC_HEARTBEAT)]
+
+            assert spy.wait_for(lambda sp: PcState.ESTOP in states(sp))
+            hb = states(spy)
+            assert hb[-1] == PcState.ESTOP  # not ACTIVE
+            assert all(st == PcState.ESTOP for st in hb[hb.index(PcState.ESTOP) :])
         finally:
             notifier.stop()
             notifier.bus.shutdown()
@@ -225,14 +239,20 @@ def test_command_rate_is_capped() -> None:
         notifier = can.Notifier(bus, [spy])
         try:
             s = be.reset("grasp")
-            spy.frames.clear()
+            activation = be._counter  # its frames may reach the spy's thread late
             start = time.monotonic()
             n = 0
             while time.monotonic() - start < 0.2:
                 be.command(s.actor_targets + 0.001 * (n % 2))
                 n += 1
             elapsed = time.monotonic() - start
-            sets = len(spy.ids(FINGER_COMMAND_IDS[0]))
+            last = be._counter  # the newest set sent; frames of one sender keep their order
+
+            def counters(sp: Spy) -> list[float]:
+                return [Codec().decode(m).signals["Counter"] for m in sp.ids(FINGER_COMMAND_IDS[0])]
+
+            assert spy.wait_for(lambda sp: last in counters(sp))
+            sets = len([c for c in counters(spy) if c != activation])
             assert n > 50  # far more calls than sets
             assert sets <= elapsed / 0.02 + 2
             assert be.stats["deferred_sets"] >= n - sets - 2
@@ -448,14 +468,12 @@ def test_close_sends_stopping() -> None:
         try:
             be.reset("rest")
             be.close()
-            time.sleep(0)  # the notifier thread picks it up
-            deadline = time.monotonic() + 1.0
-            states: list[float] = []
-            while time.monotonic() < deadline:
-                states = [Codec().decode(m).signals["State"] for m in spy.ids(FrameId.PC_HEARTBEAT)]
-                if states and states[-1] == PcState.STOPPING:
-                    break
-            assert states[-1] == PcState.STOPPING
+
+            def states(sp: Spy) -> list[float]:
+                return [Codec().decode(m).signals["State"] for m in sp.ids(FrameId.PC_HEARTBEAT)]
+
+            spy.wait_for(lambda sp: PcState.STOPPING in states(sp))  # the notifier thread lags
+            assert states(spy)[-1] == PcState.STOPPING
         finally:
             notifier.stop()
             bus.shutdown()
