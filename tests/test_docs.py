@@ -166,3 +166,31 @@ def test_sentences_are_short(path: Path) -> None:
 def test_relative_links_resolve(path: Path) -> None:
     found = broken_links(path)
     assert not found, "relative links to files that do not exist:\n" + "\n".join(found)
+
+
+_PYTHON_M = re.compile(r"python3?\s+-m\s+(?P<module>dexgrip(?:\.\w+)+)")
+
+
+def stale_module_commands(text: str) -> list[str]:
+    """``python -m dexgrip.X`` commands whose module has no ``__main__`` entry point."""
+    stale = []
+    for match in _PYTHON_M.finditer(text):
+        parts = match["module"].split(".")
+        path = ROOT / "src" / Path(*parts)
+        source = path.with_suffix(".py") if path.with_suffix(".py").is_file() else None
+        if source is None and (path / "__main__.py").is_file():
+            continue
+        if source is None or "__main__" not in source.read_text(encoding="utf-8"):
+            stale.append(match["module"])
+    return stale
+
+
+def test_the_module_command_check_sees_a_stale_one() -> None:
+    text = "run `python -m dexgrip.cli.main run` or `python -m\ndexgrip.backends.can.safety`"
+    assert stale_module_commands(text) == ["dexgrip.backends.can.safety"]
+
+
+@pytest.mark.parametrize("path", REFERENCE_PAGES, ids=_name)
+def test_module_commands_exist(path: Path) -> None:
+    stale = stale_module_commands(path.read_text(encoding="utf-8"))
+    assert not stale, f"{_name(path)}: no entry point in {stale}; use the dexgrip command"
