@@ -38,41 +38,19 @@ def test_conformance_needs_a_bus(cli_error: Callable[[list[str]], str]) -> None:
     assert "--interface and --channel" in cli_error(["hw", "conformance"])
 
 
-def test_sim_controller_runs_the_mujoco_physics(capsys: pytest.CaptureFixture[str]) -> None:
+def _serve(*flags: str) -> int:
+    argv = ["hw", "sim-controller", "--interface", "virtual", "--channel", unique_channel()]
     with ThreadGuard():
-        rc = main(
-            [
-                "hw",
-                "sim-controller",
-                "--interface",
-                "virtual",
-                "--channel",
-                unique_channel(),
-                "--duration",
-                "0.05",
-            ]
-        )
-    assert rc == 0
+        return main([*argv, *flags, "--duration", "0.05"])
+
+
+def test_sim_controller_runs_the_mujoco_physics(capsys: pytest.CaptureFixture[str]) -> None:
+    assert _serve() == 0
     assert "lock-step" in capsys.readouterr().out
 
 
 def test_sim_controller_serves_on_a_virtual_channel(capsys: pytest.CaptureFixture[str]) -> None:
-    with ThreadGuard():
-        rc = main(
-            [
-                "hw",
-                "sim-controller",
-                "--interface",
-                "virtual",
-                "--channel",
-                unique_channel(),
-                "--physics",
-                "toy",
-                "--duration",
-                "0.05",
-            ]
-        )
-    assert rc == 0
+    assert _serve("--physics", "toy") == 0
     assert "simulated controller on virtual:" in capsys.readouterr().out
     with pytest.raises(SystemExit):
         main(["hw", "sim-controller", "--channel", "x"])  # --interface is required
