@@ -180,7 +180,7 @@ def stale_module_commands(text: str) -> list[str]:
         source = path.with_suffix(".py") if path.with_suffix(".py").is_file() else None
         if source is None and (path / "__main__.py").is_file():
             continue
-        if source is None or "__main__" not in source.read_text(encoding="utf-8"):
+        if source is None or 'if __name__ == "__main__":' not in source.read_text(encoding="utf-8"):
             stale.append(match["module"])
     return stale
 

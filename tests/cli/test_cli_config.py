@@ -108,6 +108,8 @@ def test_parse_set_values() -> None:
         ({"skill": {"trace": "nope"}}, "trace"),
         ({"skill": {"lift": 3}}, "skill.lift must be a table"),
         ({"orient": 3}, "orient must be a table"),
+        ({"option": 3}, "option must be a table"),
+        ({"option": {"max_step": 3}}, "option.max_step"),
     ],
 )
 def test_bad_layers_name_the_key(layer: dict, needle: str) -> None:

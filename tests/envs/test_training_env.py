@@ -84,3 +84,8 @@ def test_ball_in_hand_is_public() -> None:
     assert env.ball_held and env.ball_in_hand(info["height"])
     assert not env.ball_in_hand(env.lift_height - 0.01)
     env.close()
+
+
+def test_the_training_env_refuses_max_steps_and_names_the_gym_keyword() -> None:
+    with pytest.raises(TypeError, match="max_episode_steps"):
+        gym.make("dexgrip/SkillTraining-v0", skill="lift", max_steps=10)

@@ -153,7 +153,12 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     )
     s.add_argument("--scene", default=None, help="MuJoCo scene (upright, top_mounted)")
     s.add_argument("--duration", type=float, default=None, help="stop after this many s")
-    s.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
+    s.add_argument(
+        "-v",
+        "--verbose",
+        action="store_true",
+        help="also log the controller's debug records (ignored frames, failed sends)",
+    )
     s.set_defaults(func=cmd_sim_controller)
 
     d = hw.add_parser("decode", help="print a recorded CAN session (.blf, .asc) decoded")
@@ -427,7 +432,7 @@ def cmd_sim_controller(args: argparse.Namespace) -> int:
     from dexgrip.backends.base import Backend
     from dexgrip.backends.can import SimulatedController
 
-    configure_logging(logging.INFO if args.verbose else logging.WARNING)
+    configure_logging(logging.DEBUG if args.verbose else logging.WARNING)
     backend: Backend
     if args.physics == "toy":
         from dexgrip.backends.can.testing import ToyGripper

@@ -38,8 +38,9 @@ __all__ = [
     "start_env_kwargs",
 ]
 
-#: Defaults of the starts (the skill training config's too): most actions of a predecessor's
-#: gait, most options after the lift in a task start, longest run of continued episodes.
+#: Defaults of the starts (also ``SkillTrainingConfig``'s field defaults): most actions of a
+#: predecessor's gait, most options after the lift in a task start, longest run of continued
+#: episodes.
 CHAIN_STEPS = 30
 TASK_OPTIONS = 3
 MAX_CONTINUES = 3

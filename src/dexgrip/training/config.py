@@ -177,26 +177,26 @@ def skill_keys() -> list[str]:
 class SkillOverrides(Mapping[str, Any]):
     """``[skill]`` or ``[skill.NAME]``: :class:`SkillTrainingConfig` fields that replace the
     skill's tuned default (:func:`~dexgrip.training.skill_config.default_config`);
-    ``set_keys`` holds only the keys that are set. ``max_actions = 0`` (TOML has no null)
+    ``set_values`` holds only the keys that are set. ``max_actions = 0`` (TOML has no null)
     means episodes only."""
 
-    set_keys: Mapping[str, Any] = field(default_factory=dict)
+    set_values: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "set_keys", copy.deepcopy(dict(self.set_keys)))
+        object.__setattr__(self, "set_values", copy.deepcopy(dict(self.set_values)))
         known = skill_keys()
-        for k in self.set_keys:
+        for k in self.set_values:
             if k not in known:
                 raise ConfigError(f"unknown key 'skill.{k}'; known: {', '.join(known)}")
 
     def __getitem__(self, key: str) -> Any:
-        return self.set_keys[key]
+        return self.set_values[key]
 
     def __iter__(self) -> Iterator[str]:
-        return iter(self.set_keys)
+        return iter(self.set_values)
 
     def __len__(self) -> int:
-        return len(self.set_keys)
+        return len(self.set_values)
 
     def __eq__(self, other: object) -> bool:
         return Mapping.__eq__(self, other)
@@ -204,7 +204,7 @@ class SkillOverrides(Mapping[str, Any]):
     __hash__ = None  # type: ignore[assignment]
 
     def __repr__(self) -> str:
-        return f"SkillOverrides({dict(self.set_keys)!r})"
+        return f"SkillOverrides({dict(self.set_values)!r})"
 
 
 def _skill_tables(

@@ -60,9 +60,15 @@ __all__ = [
     "atomic_write_csv",
     "atomic_write_json",
     "atomic_write_text",
+    "block_means",
     "default_run_dir",
     "get_rng_state",
+    "plot_high_level",
+    "plot_skill_curves",
+    "pyplot",
+    "read_csv",
     "read_json",
+    "save_figure",
     "set_rng_state",
 ]
 
