@@ -28,7 +28,7 @@ batch :meth:`LSPI.fit`.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
@@ -59,6 +59,18 @@ class Samples:
 
     def __len__(self) -> int:
         return int(self.actions.size)
+
+    @classmethod
+    def from_transitions(cls, transitions: Sequence[tuple[Any, int, float, Any, bool]]) -> Samples:
+        """Samples of ``(obs, action, reward, next_obs, terminated)`` tuples (at least one)."""
+        o, a, r, n, t = zip(*transitions, strict=True)
+        return cls(
+            obs=np.asarray(o),
+            actions=np.asarray(a, dtype=np.int64),
+            rewards=np.asarray(r, dtype=np.float64),
+            next_obs=np.asarray(n),
+            terminated=np.asarray(t, dtype=bool),
+        )
 
 
 def collect_samples(
@@ -394,14 +406,7 @@ class LSPI(BaseAgent):
         """The stored online transitions as :class:`Samples`."""
         if not self._buf:
             raise ValueError("no transitions stored yet")
-        o, a, r, n, t = zip(*self._buf, strict=True)
-        return Samples(
-            obs=np.asarray(o),
-            actions=np.asarray(a, dtype=np.int64),
-            rewards=np.asarray(r, dtype=np.float64),
-            next_obs=np.asarray(n),
-            terminated=np.asarray(t, dtype=bool),
-        )
+        return Samples.from_transitions(self._buf)
 
     # --- files ----------------------------------------------------------------------------
     def memory_bytes(self) -> int:

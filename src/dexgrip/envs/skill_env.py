@@ -438,8 +438,10 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
         dropped = self._held and self._lost_grip(height)
         if lifted:
             self._held = True
-            lift_mm = MM_PER_M * self._lift(height, prev.ball_height)
-            progress = angle if kind == "rotate" else lift_mm
+            if kind == "rotate":
+                progress = angle
+            else:
+                progress = MM_PER_M * self._lift(height, prev.ball_height)
             terms = {"below_gamma": 0.0, "lifted": self.step_reward, "progress": progress}
         else:
             terms = {"below_gamma": -1.0, "lifted": 0.0, "progress": 0.0}

@@ -46,7 +46,7 @@ def gait_rollouts(env: Any, skill: str, episodes: int, *, seed: int) -> list[Sam
             obs = nxt
             if term or trunc:
                 break
-        rollouts.append(_samples(steps))
+        rollouts.append(Samples.from_transitions(steps))
     return rollouts
 
 
@@ -63,17 +63,6 @@ def concatenate(rollouts: list[Samples]) -> Samples:
 
 def _flat(obs: Any) -> np.ndarray:
     return np.asarray(obs, dtype=np.float64).reshape(-1)
-
-
-def _samples(steps: list[tuple[np.ndarray, int, float, np.ndarray, bool]]) -> Samples:
-    o, a, r, n, t = zip(*steps, strict=True)
-    return Samples(
-        obs=np.asarray(o),
-        actions=np.asarray(a, dtype=np.int64),
-        rewards=np.asarray(r, dtype=np.float64),
-        next_obs=np.asarray(n),
-        terminated=np.asarray(t, dtype=bool),
-    )
 
 
 def seed_linear_from_demonstrations(

@@ -95,26 +95,29 @@ def _unknown_keys(table: Mapping[str, Any], known: list[str], where: str, source
 
 
 # --- the sections of overrides ----------------------------------------------------------------
-class _SetKeys(Mapping[str, Any]):
-    """A section of overrides reads as the mapping of the keys that are set (not None)."""
+class _Overrides(Mapping[str, Any]):
+    """A section of overrides reads as the mapping of the keys it sets (:meth:`_entries`);
+    two sections are equal when they set the same keys to the same values."""
 
-    def _set(self) -> dict[str, Any]:
-        return {f.name: getattr(self, f.name) for f in fields(self)}  # type: ignore[arg-type]
+    def _entries(self) -> Mapping[str, Any]:
+        raise NotImplementedError
 
     def __getitem__(self, key: str) -> Any:
-        value = self._set().get(key)
-        if value is None:
-            raise KeyError(key)
-        return value
+        return self._entries()[key]
 
     def __iter__(self) -> Iterator[str]:
-        return (k for k, v in self._set().items() if v is not None)
+        return iter(self._entries())
 
     def __len__(self) -> int:
-        return sum(1 for _ in self)
+        return len(self._entries())
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({dict(self)!r})"
+
+    def __eq__(self, other: object) -> bool:
+        return Mapping.__eq__(self, other)
+
+    __hash__ = None  # type: ignore[assignment]
 
 
 #: The example value (and so the type) of each ``[option]`` key, from :class:`Option`.
@@ -125,7 +128,7 @@ OPTION_TYPES: dict[str, Any] = {
 
 
 @dataclass(frozen=True, eq=False, repr=False)
-class OptionOverrides(_SetKeys):
+class OptionOverrides(_Overrides):
     """``[option]``: the termination of every option; None = unset (the option's default).
 
     Attributes:
@@ -151,6 +154,10 @@ class OptionOverrides(_SetKeys):
         for k, v in self.items():
             _check_type(f"option.{k}", v, OPTION_TYPES[k])
 
+    def _entries(self) -> dict[str, Any]:
+        values = {f.name: getattr(self, f.name) for f in fields(self)}
+        return {k: v for k, v in values.items() if v is not None}
+
     @classmethod
     def from_table(cls, table: Mapping[str, Any], source: str) -> OptionOverrides:
         """The ``[option]`` table, its keys checked."""
@@ -162,11 +169,6 @@ class OptionOverrides(_SetKeys):
         _unknown_keys(table, [f.name for f in fields(cls)], "option", source)
         return cls(**table)
 
-    def __eq__(self, other: object) -> bool:
-        return Mapping.__eq__(self, other)
-
-    __hash__ = None  # type: ignore[assignment]
-
 
 def skill_keys() -> list[str]:
     """The keys of ``[skill]`` and ``[skill.NAME]``: :class:`SkillTrainingConfig` fields."""
@@ -174,7 +176,7 @@ def skill_keys() -> list[str]:
 
 
 @dataclass(frozen=True, eq=False, repr=False)
-class SkillOverrides(Mapping[str, Any]):
+class SkillOverrides(_Overrides):
     """``[skill]`` or ``[skill.NAME]``: :class:`SkillTrainingConfig` fields that replace the
     skill's tuned default (:func:`~dexgrip.training.skill_config.default_config`);
     ``set_values`` holds only the keys that are set. ``max_actions = 0`` (TOML has no null)
@@ -189,22 +191,8 @@ class SkillOverrides(Mapping[str, Any]):
             if k not in known:
                 raise ConfigError(f"unknown key 'skill.{k}'; known: {', '.join(known)}")
 
-    def __getitem__(self, key: str) -> Any:
-        return self.set_values[key]
-
-    def __iter__(self) -> Iterator[str]:
-        return iter(self.set_values)
-
-    def __len__(self) -> int:
-        return len(self.set_values)
-
-    def __eq__(self, other: object) -> bool:
-        return Mapping.__eq__(self, other)
-
-    __hash__ = None  # type: ignore[assignment]
-
-    def __repr__(self) -> str:
-        return f"SkillOverrides({dict(self.set_values)!r})"
+    def _entries(self) -> Mapping[str, Any]:
+        return self.set_values
 
 
 def _skill_tables(

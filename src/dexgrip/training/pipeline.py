@@ -61,7 +61,7 @@ from dexgrip.training.run_folder import (
     atomic_write_json,
     read_json,
 )
-from dexgrip.training.skill_trainer import SkillBars, run_skill_jobs, train_and_save
+from dexgrip.training.skill_trainer import SkillBars, run_skill_jobs
 from dexgrip.training.summary import (
     PAPER,
     RESULT_KEYS,
@@ -106,21 +106,6 @@ logger = logging.getLogger(__name__)
 
 
 # --- skills ----------------------------------------------------------------------------------
-def _skill_job(
-    skill: str,
-    config: dict[str, Any],
-    out_dir: str,
-    eval_episodes: int,
-    progress: Any = None,
-    env_kwargs: dict[str, Any] | None = None,
-) -> dict[str, Any]:
-    """Process-pool entry: train, evaluate and save one skill; returns its record
-    (:func:`~dexgrip.training.skill_trainer.train_and_save`)."""
-    return train_and_save(
-        skill, config, out_dir, eval_episodes, env_kwargs=env_kwargs, progress=progress
-    )
-
-
 def _finished_skill(folder: RunFolder, skill: str) -> dict[str, Any] | None:
     meta = folder.skills_dir / f"{skill}.json"
     if not meta.is_file():
@@ -160,7 +145,6 @@ def train_skills_into(
             folder.skills_dir,
             workers=cfg.workers,
             eval_episodes=cfg.skill_eval_episodes,
-            job=_skill_job,
             progress=queue,
             on_done=finished,
             on_poll=bars.drain,

@@ -306,13 +306,13 @@ def run_skill_jobs(
     workers: int,
     eval_episodes: int = 0,
     env_kwargs: Mapping[str, Any] | None = None,
-    job: Callable[..., dict[str, Any]] = train_and_save,
     progress: Any = None,
     on_done: Callable[[dict[str, Any]], None] | None = None,
     on_poll: Callable[[], None] | None = None,
 ) -> dict[str, dict[str, Any]]:
-    """Train every skill of ``configs`` with ``job`` in ``workers`` spawned processes (one
-    process is the same code), writing into ``out_dir``; returns skill -> ``job``'s result.
+    """Train every skill of ``configs`` with :func:`train_and_save` in ``workers`` spawned
+    processes (one process is the same code), writing into ``out_dir``; returns skill -> its
+    result.
 
     ``progress``: a queue for the workers (:func:`~dexgrip.training.workers.new_progress_queue`);
     ``on_poll()`` runs every :data:`POLL_S` seconds while jobs run, ``on_done(result)`` as
@@ -324,7 +324,9 @@ def run_skill_jobs(
         return results
     with worker_pool(min(workers, len(configs)), progress=progress) as pool:
         futures = {
-            pool.submit(job, s, c.to_dict(), str(out_dir), eval_episodes, env_kwargs=kw): s
+            pool.submit(
+                train_and_save, s, c.to_dict(), str(out_dir), eval_episodes, env_kwargs=kw
+            ): s
             for s, c in configs.items()
         }
         pending = set(futures)
