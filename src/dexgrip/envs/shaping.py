@@ -71,21 +71,34 @@ class SkillShaping(gym.Wrapper):
 
     def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
         obs, reward, term, trunc, info = self.env.step(action)
-        if self.grasp_bonus and not term:
-            self._since_grasp += 1
-            if self._since_grasp >= GRASP_BONUS_GAP and np.array_equal(
+        reward, info["reward_terms"], self._since_grasp = self.shape(
+            reward, term, info, self._since_grasp
+        )
+        return obs, reward, term, trunc, info
+
+    def shape(
+        self, reward: SupportsFloat, terminated: bool, info: dict[str, Any], since_grasp: int
+    ) -> tuple[SupportsFloat, dict[str, Any], int]:
+        """One step's shaped reward and reward terms, from the env's ``reward``, ``terminated``
+        and ``info`` (``levels``, ``reward_terms``, ``dropped``). ``since_grasp`` counts the
+        actions since the last return to the grasp levels; returns its next value too, so a
+        recorded episode can be shaped the same way outside the env."""
+        terms = info["reward_terms"]
+        if self.grasp_bonus and not terminated:
+            since_grasp += 1
+            if since_grasp >= GRASP_BONUS_GAP and np.array_equal(
                 info["levels"], self.grasp_levels()
             ):
-                self._since_grasp = 0
+                since_grasp = 0
                 reward = float(reward) + self.grasp_bonus
-                info["reward_terms"] = {**info["reward_terms"], "grasp_bonus": self.grasp_bonus}
+                terms = {**terms, "grasp_bonus": self.grasp_bonus}
         if self.progress_clip is not None:
-            raw = info["reward_terms"].get("progress", 0.0)
+            raw = terms.get("progress", 0.0)
             clipped = min(max(raw, -self.progress_clip), self.progress_clip)
             if clipped != raw:
                 reward = float(reward) - raw + clipped
-                info["reward_terms"] = {**info["reward_terms"], "progress": clipped}
+                terms = {**terms, "progress": clipped}
         if self.drop_penalty and info["dropped"]:
             reward = float(reward) + self.drop_penalty
-            info["reward_terms"] = {**info["reward_terms"], "drop_penalty": self.drop_penalty}
-        return obs, reward, term, trunc, info
+            terms = {**terms, "drop_penalty": self.drop_penalty}
+        return reward, terms, since_grasp

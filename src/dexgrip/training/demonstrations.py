@@ -30,7 +30,7 @@ from dexgrip.agents import TabularAgent
 from dexgrip.envs.actions import N_ACTIONS
 from dexgrip.envs.observations import agent_observation
 from dexgrip.envs.scripted import HandCodedSkill
-from dexgrip.envs.shaping import GRASP_BONUS_GAP
+from dexgrip.envs.shaping import SkillShaping
 from dexgrip.training.datasets import DatasetError, open_dataset
 
 __all__ = [
@@ -70,30 +70,30 @@ def _check_source(dataset: Any, skill: str, source: str) -> None:
 
 
 def _shaped(env: Any, episode: Any) -> np.ndarray:
-    """The episode's rewards with the training env's shaping (module docstring)."""
-    rewards = np.asarray(episode.rewards, dtype=np.float64).copy()
+    """The episode's rewards with the training env's shaping (:meth:`SkillShaping.shape`),
+    step by step as the env would have paid them."""
+    shaping = _shaping_of(env)
     infos = episode.infos
     levels = np.asarray(infos["levels"])[1:]
-    terms = infos.get("reward_terms", {})
-    bonus = float(env.get_wrapper_attr("grasp_bonus"))
-    clip = env.get_wrapper_attr("progress_clip")
-    penalty = float(env.get_wrapper_attr("drop_penalty"))
-    if bonus:
-        home = env.get_wrapper_attr("grasp_levels")()
-        since = 0
-        for t, term in enumerate(episode.terminations):
-            if term:
-                continue
-            since += 1
-            if since >= GRASP_BONUS_GAP and np.array_equal(levels[t], home):
-                since = 0
-                rewards[t] += bonus
-    if clip is not None and "progress" in terms:
-        raw = np.nan_to_num(np.asarray(terms["progress"], dtype=np.float64)[1:])
-        rewards += np.clip(raw, -clip, clip) - raw
-    if penalty:
-        rewards += penalty * np.asarray(infos["dropped"], dtype=bool)[1:]
-    return rewards
+    dropped = np.asarray(infos["dropped"], dtype=bool)[1:]
+    progress = infos.get("reward_terms", {}).get("progress")
+    progress = None if progress is None else np.asarray(progress, dtype=np.float64)[1:]
+    rewards, since_grasp = [], 0
+    for t, (reward, term) in enumerate(zip(episode.rewards, episode.terminations, strict=True)):
+        terms = {} if progress is None or np.isnan(progress[t]) else {"progress": progress[t]}
+        info = {"levels": levels[t], "reward_terms": terms, "dropped": bool(dropped[t])}
+        shaped, _, since_grasp = shaping.shape(float(reward), bool(term), info, since_grasp)
+        rewards.append(float(shaped))
+    return np.asarray(rewards, dtype=np.float64)
+
+
+def _shaping_of(env: Any) -> SkillShaping:
+    """The :class:`SkillShaping` wrapper inside the training env ``env``."""
+    while not isinstance(env, SkillShaping):
+        if not isinstance(env, gym.Wrapper):
+            raise TypeError("the training env has no SkillShaping wrapper")
+        env = env.env
+    return env
 
 
 def dataset_rollouts(
