@@ -1,6 +1,7 @@
 """The hand-coded high level over a set of options: where an episode's actions go.
 
 python tools/rule_baseline.py [--starts 200] [--first-seed 10000] [--quadrant-margin 0] [--margin 5]
+                              [--settle-steps 2]
 python tools/rule_baseline.py --options runs/full/options [--learned home_at_end=false]
                               [--gaits rotate_right,rotate_left]
 
@@ -65,11 +66,17 @@ def main() -> None:
     parser.add_argument("--first-seed", type=int, default=10000)
     parser.add_argument("--quadrant-margin", type=float, default=0.0, help="deg")
     parser.add_argument("--margin", type=float, default=5.0, help="deg")
+    parser.add_argument("--settle-steps", type=int, default=2, help="OrientEnv settle_steps")
     parser.add_argument("--options", default=None, help="a frozen options folder")
     parser.add_argument("--learned", action="append", default=[], help="KEY=JSON")
     parser.add_argument("--gaits", default="", help="skills whose gaits replace them")
     args = parser.parse_args()
-    env = OrientEnv(_options(args), margin=args.margin, quadrant_margin=args.quadrant_margin)
+    env = OrientEnv(
+        _options(args),
+        margin=args.margin,
+        quadrant_margin=args.quadrant_margin,
+        settle_steps=args.settle_steps,
+    )
     policy = QuadrantRulePolicy()
     low, high, successes, drops, lifts = [], [], 0, 0, []
     per_skill: Counter[str] = Counter()

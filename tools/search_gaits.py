@@ -1,6 +1,7 @@
 """Search closed finger-pair cycles for the hand-coded tilt or twist gaits (docs/skills.md).
 
 python tools/search_gaits.py tilt|twist [--screen 2000] [--finalists 20] [--tasks 60] [--seed 0]
+python tools/search_gaits.py twist --robust [--min-speed 4] [--finalists 20] [--in-task 3]
 python tools/search_gaits.py tilt --axis y   # the y tilts alone (pair roles swapped)
 python tools/search_gaits.py start [--screen 16129]   # a start cycle for the tilts
 
@@ -25,6 +26,19 @@ x tilts), since the model's y tilts are slower than its x tilts with the derived
 model: stage 1 ranks by the mean minus ``--spread`` standard deviations of the degrees per
 action over the N grippers and drops a candidate that dropped the ball on any of them; stage 2
 runs the task on randomised grippers with the ``realistic`` sensors.
+
+``--robust`` (twists) screens for drops instead of speed, on grippers that break today's gait:
+stage 0 keeps the candidates that turn at least ``--min-speed`` deg/action on the nominal
+model (one start, 24 actions); the *hard grippers* are those of 200 drawn from the default
+``PhysicsRanges`` (seeds 0-199) on which the ``--baseline`` cycle (default: today's
+``rotate_left``) drops the ball within 24 actions from ``grasp`` (the first 20 grippers if it
+never does); stage 1 plays each candidate on the first 20 of them and stops at its
+seventh drop; the ``--finalists`` with the fewest drops (ties in the candidates' order) and
+the baseline are played on 200 fresh grippers (seeds 300-499) and printed by drops, then
+degrees per action over the 24 actions (a drop ends a run's turning); stage 2 runs the best
+``--in-task`` of them in the task on ``--tasks`` randomised starts (``realistic`` sensors,
+seed 5000) and as many nominal ones (seed 10000). ``--robust`` tries every candidate
+(``--screen`` and ``--seed`` do not apply).
 
 ``start`` searches a *start cycle* for the tilts: a closed 4-action cycle played once before
 the current cycle, since a tilt's first cycle turns the ball little (``tools/measure_gaits.py
@@ -185,18 +199,137 @@ def in_task(args: tuple[str, Cycle, int]) -> tuple[Cycle, float, float, float]:
     return cycle, float(res.success.mean()), float(res.drops.sum() / tasks), median
 
 
+def _cycle(text: str) -> Cycle:
+    """``"6,1 2,6 7,2"`` -> ((6, 1), (2, 6), (7, 2))."""
+    try:
+        pairs = [tuple(int(m) for m in word.split(",")) for word in text.split()]
+    except ValueError:
+        pairs = []
+    if not pairs or any(len(p) != 2 or not all(1 <= m <= 7 for m in p) for p in pairs):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a cycle of moves i,j in 1-7")
+    return tuple((p[0], p[1]) for p in pairs)
+
+
+def _play_cycle(env: SkillEnv, cycle: Cycle, seed: int, steps: int = 24) -> tuple[bool, float]:
+    """Whether ``cycle`` dropped the ball from ``grasp`` within ``steps`` actions, and its
+    degrees per action about the skill's axis."""
+    env.reset(seed=seed)
+    turned = 0.0
+    for t in range(steps):
+        _, _, term, _, info = env.step(pair_to_action(*cycle[t % len(cycle)]))
+        turned += info["angle_change"]
+        if term:
+            return True, turned / steps
+    return False, turned / steps
+
+
+_ROBUST_ENVS: dict[bool, SkillEnv] = {}
+
+
+def _robust_env(randomize: bool) -> SkillEnv:
+    if randomize not in _ROBUST_ENVS:  # one env of each kind per worker process
+        _ROBUST_ENVS[randomize] = SkillEnv("rotate_left", randomize=True if randomize else None)
+    return _ROBUST_ENVS[randomize]
+
+
+def nominal_speed(cycle: Cycle) -> tuple[Cycle, float]:
+    """Degrees per action on the nominal model (seed 0, 24 actions); -1 if it dropped."""
+    dropped, speed = _play_cycle(_robust_env(False), cycle, seed=0)
+    return cycle, -1.0 if dropped else speed
+
+
+def drops_on(args: tuple[Cycle, tuple[int, ...], int]) -> tuple[Cycle, int, float]:
+    """Drops of ``cycle`` on the randomised grippers ``seeds`` (stopping after ``give_up``
+    drops; 0 = never) and its mean degrees per action over those played."""
+    cycle, seeds, give_up = args
+    env = _robust_env(True)
+    drops, speeds = 0, []
+    for seed in seeds:
+        dropped, speed = _play_cycle(env, cycle, seed)
+        drops += dropped
+        speeds.append(speed)
+        if give_up and drops >= give_up:
+            break
+    return cycle, drops, float(np.mean(speeds))
+
+
+def robust_twists(pool: Pool, args: argparse.Namespace) -> list[Cycle]:
+    """Stages 0, 1 and 1b of ``--robust``; returns the ``--in-task`` best, today's gait last."""
+    gait = args.baseline or scripted.SCRIPTS["rotate_left"].cycle
+    fast = [c for c, v in pool.map(nominal_speed, twist_candidates(), 64) if v >= args.min_speed]
+    gait_drops = pool.map(drops_on, [(gait, (s,), 0) for s in range(200)])
+    hard = tuple(s for s, (_, d, _) in enumerate(gait_drops) if d)[:20] or tuple(range(20))
+    print(
+        f"stage 0: {len(fast)} candidates >= {args.min_speed} deg/action; today's gait drops "
+        f"the ball on {sum(d for _, d, _ in gait_drops)} of 200 grippers"
+    )
+    screened = pool.map(drops_on, [(c, hard, 7) for c in fast], 8)
+    ranked = [c for c, _, _ in sorted(screened, key=lambda r: r[1]) if c != gait]
+    best = ranked[: args.finalists]
+    final = pool.map(drops_on, [(c, tuple(range(300, 500)), 0) for c in [*best, gait]])
+    final.sort(key=lambda r: (r[1], -r[2]))
+    print(f"stage 1: {'drops':>5} {'deg/act':>7}  cycle (200 randomised grippers, 24 actions)")
+    for cycle, drops, speed in final:
+        print(f"         {drops:>5} {speed:>7.2f}  {cycle}")
+    return [*[c for c, _, _ in final if c != gait][: args.in_task], gait]
+
+
+def robust_in_task(args: tuple[str, Cycle, int]) -> tuple[str, Cycle, float, float, float]:
+    """True success, drops per task and median low-level actions of both twists from ``cycle``
+    in the task (rule policy): ``"randomised"`` (realistic sensors, seed 5000) or
+    ``"nominal"`` (seed 10000)."""
+    world, cycle, tasks = args
+    import gymnasium as gym
+
+    from dexgrip.hierarchy import OptionSet
+    from dexgrip.hierarchy.rule import QuadrantRulePolicy
+    from dexgrip.training.hierarchical import evaluate_orient
+
+    scripted.SCRIPTS.update(scripted.twist_scripts(cycle))  # this worker's twists
+    randomised = world == "randomised"
+    kwargs = {"randomize": True, "sensors": "realistic"} if randomised else {}
+    env = gym.make("dexgrip/Orient-v0", options=OptionSet.hand_coded(), **kwargs)
+    try:
+        res = evaluate_orient(env, QuadrantRulePolicy(), tasks, seed=5000 if randomised else 10000)
+    finally:
+        env.close()
+    summary = res.summary()
+    drops = float(res.drops.sum() / tasks)
+    median = float(summary["median_low_level_actions"])
+    return world, cycle, float(summary["true_success_rate"]), drops, median
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("kind", choices=("tilt", "twist", "start"))
     parser.add_argument("--screen", type=int, default=2000, help="candidates tried alone")
-    parser.add_argument("--finalists", type=int, default=20, help="tried inside the task")
+    parser.add_argument(
+        "--finalists", type=int, default=20, help="tried inside the task (--robust: on 200)"
+    )
     parser.add_argument("--tasks", type=int, default=60, help="random starts per finalist")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--axis", choices=("x", "y"), default="x", help="tilt: which tilts")
     parser.add_argument("--ensemble", type=int, default=0, help="randomised grippers (0: none)")
     parser.add_argument("--spread", type=float, default=1.0, help="std devs off the mean")
+    parser.add_argument("--robust", action="store_true", help="twist: screen for drops")
+    parser.add_argument("--min-speed", type=float, default=4.0, help="--robust stage 0")
+    parser.add_argument("--in-task", type=int, default=3, help="--robust stage 2 candidates")
+    parser.add_argument(
+        "--baseline", type=_cycle, default=None, help='--robust: the gait to beat, "6,1 2,6 ..."'
+    )
     args = parser.parse_args()
+    if args.robust:
+        if args.kind != "twist":
+            parser.error("--robust searches twists only")
+        with Pool(args.workers) as pool:
+            finalists = robust_twists(pool, args)
+            jobs = [(w, c, args.tasks) for c in finalists for w in ("randomised", "nominal")]
+            results = pool.map(robust_in_task, jobs)
+        print(f"{'world':>10} {'success':>7} {'drops':>6} {'median LL':>9}  cycle")
+        for world, cycle, success, drops, median in results:
+            print(f"{world:>10} {success:>7.1%} {drops:>6.3f} {median:>9.1f}  {cycle}")
+        return
     kind = "tilt_y" if args.kind == "tilt" and args.axis == "y" else args.kind
     skill = {"tilt": "rotate_x_neg", "tilt_y": "rotate_y_neg", "twist": "rotate_left"}
     skill = skill.get(kind, "rotate_x_neg")  # start: measured on rotate_x_neg

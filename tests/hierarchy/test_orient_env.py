@@ -220,3 +220,39 @@ def test_a_scene_whose_lifting_lowers_the_reading_is_refused() -> None:
     with MujocoBackend(scene="top_mounted") as backend:
         with pytest.raises(ValueError, match="OrientEnv needs a scene.*'top_mounted'"):
             OrientEnv(backend=backend)
+
+
+def test_an_option_pauses_while_the_goal_is_read_but_the_ball_still_turns() -> None:
+    """``settle_steps``: a goal read while the IMU reads the ball turning is held with pauses
+    (at most ``settle_steps``), and the pauses let a success be declared that the gait would
+    otherwise have carried on past, so the tasks take fewer low-level actions in all."""
+    from dexgrip.hierarchy.rule import QuadrantRulePolicy
+
+    def run(settle_steps: int) -> tuple[list[tuple[int, bool, bool, bool]], np.ndarray]:
+        env = OrientEnv(settle_steps=settle_steps)
+        calls: list[tuple[int, bool, bool, bool]] = []  # pauses, goal, turning, then declared
+        settle = env._settle
+
+        def logged(skill_env: object, hl: object) -> tuple:
+            goal, turning = env.observer.success(env._hl), not env._still
+            out = settle(skill_env, hl)
+            calls.append((out[0], goal, turning, env.observer.success(out[2]) and env._still))
+            return out
+
+        env._settle = logged  # type: ignore[method-assign]
+        res = evaluate_orient(env, QuadrantRulePolicy(), 20, seed=21)
+        env.close()
+        return calls, res.low_level_actions
+
+    calls, with_settle = run(2)
+    assert calls, "no option reached the goal while the ball turned in 20 tasks"
+    assert all(goal and turning and 1 <= pauses <= 2 for pauses, goal, turning, _ in calls)
+    assert any(declared for *_, declared in calls)
+    none, without = run(0)
+    assert none == [] and with_settle.sum() < without.sum()  # fewer actions in all
+    with pytest.raises(ValueError, match="settle_steps=-1"):
+        OrientEnv(settle_steps=-1)
+    with pytest.raises(ValueError, match="settle_steps=True"):
+        OrientEnv(settle_steps=True)
+    with pytest.raises(ValueError, match="settle_steps=1.5"):
+        OrientEnv(settle_steps=1.5)  # type: ignore[arg-type]

@@ -215,7 +215,8 @@ def test_config_json_records_the_option_settings_and_gaits(
     lift = learned["lift"]["learned"]
     assert lift["home_at_end"] and lift["max_steps"] == 24 and lift["observation"] == "both"
     assert learned["rotate_right"]["hand_coded"]["quantum"] == 6  # the gait it falls back to
-    assert learned["rotate_right"]["hand_coded"]["gait"]["cycle"][0] == [6, 2]
+    twist = [list(pair) for pair in scripted.SCRIPTS["rotate_right"].cycle]
+    assert learned["rotate_right"]["hand_coded"]["gait"]["cycle"] == twist
     cfg = resolve({"run": {"skills": "hand-coded"}, "orient": {"episodes": 1, "eval_episodes": 1}})
     assert "learned" not in cfg.to_dict()["resolved_options"]["lift"]
     run = tmp_path / "r"

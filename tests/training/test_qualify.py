@@ -66,11 +66,13 @@ def test_exploring_rule_policy_rejects_a_bad_rate() -> None:
         ExploringRulePolicy(1.5, seed=0)
 
 
-class PausingGait:
-    """A 'learned' twist that is the gait with a pause after every move: slower, as safe."""
+class WaitingGait:
+    """A 'learned' twist that holds still for two gait cycles before it plays the gait: slower,
+    as safe."""
 
     def __init__(self, skill: str) -> None:
         self.gait = HandCodedSkill(skill)
+        self.wait = 2 * len(self.gait.script.cycle)
         self.steps = 0
 
     def reset(self) -> None:
@@ -79,13 +81,13 @@ class PausingGait:
 
     def act(self, obs: object, greedy: bool = True) -> int:
         self.steps += 1
-        return self.gait.act(obs) if self.steps % 2 else pair_to_action(7, 7)
+        return pair_to_action(7, 7) if self.steps <= self.wait else self.gait.act(obs)
 
 
 def test_a_slower_skill_is_replaced_by_its_gait() -> None:
     options = [hand_coded_option(s) for s in dexgrip.SKILLS]
     i = dexgrip.SKILLS.index("rotate_right")
-    options[i] = Option("rotate_right", PausingGait("rotate_right"), quantum=16, max_steps=48)
+    options[i] = Option("rotate_right", WaitingGait("rotate_right"), quantum=6, max_steps=48)
     chosen, report = qualify_options(OptionSet(options), episodes=12, confirm_episodes=0, seed=5)
     ((stage,),) = [r.stages for r in report]
     assert stage.low_level_difference > 0 and stage.learned_low_level > stage.hand_low_level
@@ -159,14 +161,14 @@ def test_a_longer_trial_begins_with_the_tasks_of_a_shorter_one() -> None:
 
 
 def test_rule_policy_over_the_gaits_meets_the_headline_targets() -> None:
-    """The headline's floor on 20 starts: no failure, no drop, medians near the targets (<= 60
-    low-level and <= 12 high-level actions on the 1000 starts of the pipeline's evaluation;
-    these 20 starts give 61.5 and 8 with today's gaits, 200 starts 58 and 7, the first gaits
-    needed 95-101 low-level actions here)."""
+    """The headline's floor on 100 starts: no failure, no drop, medians near the targets (<= 60
+    low-level and <= 12 high-level actions on the 1000 starts of the pipeline's evaluation).
+    These 100 starts give 63.5 and 8 with today's gaits (their first 20 alone 69: 20 starts
+    are too few for a median of this spread); the first gaits needed 95-101 here."""
     import gymnasium as gym
 
     env = gym.make("dexgrip/Orient-v0")
-    res = evaluate_orient(env, QuadrantRulePolicy(), 20, seed=21)
+    res = evaluate_orient(env, QuadrantRulePolicy(), 100, seed=21)
     env.close()
     assert res.success.all() and res.drops.sum() == 0
     assert np.median(res.low_level_actions) <= 65

@@ -1,9 +1,10 @@
 """Hand-coded policies for all eight skills: baselines, proofs of feasibility, initial policies.
 
 Each policy is an open-loop sequence of finger-pair actions ``(i, j)``: a ``prefix`` played once,
-then a ``cycle`` repeated. They were found on the default model by searching closed cycles (net
-level change zero) for a large rotation per action that never drops the ball, and are the
-paper's "hand-coded initial policies" of its future work. Degrees per action are in
+then a ``cycle`` repeated. They were found by searching closed cycles (net level change zero):
+the tilts for a large rotation per action on an ensemble of randomised grippers, the twists
+for the fewest drops on grippers that broke the previous twist. They are the paper's
+"hand-coded initial policies" of its future work. Their speeds and searches are in
 ``docs/skills.md``.
 
 | skill | lateral modes | prefix | cycle |
@@ -13,8 +14,8 @@ paper's "hand-coded initial policies" of its future work. Degrees per action are
 | `rotate_y_pos` | twist, shift | - | (7,6) (4,2) (3,5) (6,1) (5,1) (7,2) |
 | `rotate_x_neg` | shift, twist | - | (6,7) (1,4) (5,3) (2,6) (2,5) (1,7) |
 | `rotate_y_neg` | twist, shift | - | (7,6) (4,1) (3,5) (6,2) (5,2) (7,1) |
-| `rotate_right` | twist, twist | - | (6,2) (1,6) (7,1) (7,1) (5,5) (2,2) |
-| `rotate_left` | twist, twist | - | (6,1) (2,6) (7,2) (7,2) (5,5) (1,1) |
+| `rotate_right` | twist, twist | - | (6,7) (1,2) (7,6) (5,1) (2,7) (7,5) |
+| `rotate_left` | twist, twist | - | (6,7) (2,1) (7,6) (5,2) (1,7) (7,5) |
 | `lower` | twist, twist | bend, backward, bend, backward x2, stretch x4 | pause |
 
 The x/y cycles stretch the rolling pair (its tips slide out from under the ball), shift it
@@ -23,13 +24,13 @@ pair swings forward, then shift it back in two strokes, so it carries the ball, 
 holding pair stretches and bends again: each cycle rolls the ball about the rolling pair's
 axis. They were chosen over an ensemble of randomised grippers (``docs/skills.md``).
 
-The z cycles stretch pair 1 while pair 2 twists one level, turn pair 1
-back while pair 2 stretches, turn pair 2 back two levels, grip with both and twist both one
-level: the last action turns the ball.
+The z cycles let the pairs take turns: pair 1 loosens, then turns back while pair 2 twists;
+pair 2 loosens, then turns back in the action that grips pair 1 again; pair 1 twists and pair
+2 grips again. The previous twist turned pair 2 back two levels while both pairs were loose,
+and dropped a ball whose centre of mass is off its centre (``docs/skills.md``).
 
 Both were chosen by their results inside the high-level task (hand-coded high-level
-policy), not only by degrees per action in isolation: faster candidates that release one pair
-while the other carries dropped the ball in many tasks.
+policy), not only by their results in isolation.
 """
 
 from __future__ import annotations
@@ -102,7 +103,7 @@ def twist_scripts(twist_left: tuple[Pair, ...]) -> dict[str, Script]:
 SCRIPTS: dict[str, Script] = {
     "lift": Script(((5, 5),) * 4 + ((3, 3),) * 3 + ((6, 6),), ((7, 7),)),
     **tilt_scripts(((6, 7), (1, 4), (5, 3), (2, 6), (2, 5), (1, 7))),
-    **twist_scripts(((6, 1), (2, 6), (7, 2), (7, 2), (5, 5), (1, 1))),
+    **twist_scripts(((6, 7), (2, 1), (7, 6), (5, 2), (1, 7), (7, 5))),
     "lower": Script(((5, 5), (4, 4), (5, 5), (4, 4), (4, 4)) + ((6, 6),) * 4, ((7, 7),)),
 }
 

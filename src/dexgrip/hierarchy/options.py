@@ -4,11 +4,15 @@ An :class:`Option` pairs a frozen policy (a saved skill agent or a hand-coded ga
 termination rule. An option ends, whichever comes first:
 
 - when the ball is dropped or lost (always);
-- after ``max_steps`` low-level steps;
+- after ``max_steps`` actions of its policy;
 - when the high-level state changes (``until_state_change``), but not before ``min_steps``
-  and only after a whole number of ``quantum`` steps (a hand-coded gait stops at the end of a
-  cycle, where its fingers are back at the levels it started from);
+  and only after a whole number of ``quantum`` actions (a hand-coded gait stops at the end of
+  a cycle, where its fingers are back at the levels it started from);
 - when the task's goal is reached.
+
+Those counts are the policy's own actions: the pauses the task makes while the ball settles
+at the goal (``OrientEnv``'s ``settle_steps``) and the homing steps below are low-level
+steps of the option too, but they are not the policy's.
 
 With ``home_at_end`` an option that ends (but for a drop or the goal) with the ball held and
 its commanded levels off the grasp levels first steps them back (:func:`homing_action`), so
@@ -113,11 +117,12 @@ class Option:
     Attributes:
         skill: the skill name (one of ``dexgrip.SKILLS``); also picks the action mapping.
         policy: the frozen low-level policy (an agent or :class:`HandCodedSkill`).
-        max_steps: low-level steps after which the option ends (``home_at_end`` may add a
-            few to step back to the grasp levels).
-        min_steps: steps before a high-level state change may end it.
+        max_steps: actions of the policy after which the option ends (settling pauses and
+            ``home_at_end``'s steps back to the grasp levels come on top).
+        min_steps: actions of the policy before a high-level state change may end it.
         until_state_change: end when the high-level state changes.
-        quantum: the option may only end on a state change after a multiple of this many steps;
+        quantum: the option may only end on a state change after a multiple of this many of
+            its policy's actions;
             if the ball drops mid-cycle the gait still finishes its cycle (in the air), so the
             fingers are back at their cycle's levels for the next option.
         initiation: where the option can start: ``"down"`` (ball on the seat), ``"held"``,
@@ -167,8 +172,8 @@ class Option:
         if self.max_steps > MAX_OPTION_STEPS:
             raise ValueError(
                 f"option {self.skill}: max_steps={self.max_steps} is more than "
-                f"{MAX_OPTION_STEPS} low-level steps "
-                f"({MAX_OPTION_STEPS * CONTROL_PERIOD_S:.0f} s of the gripper); "
+                f"{MAX_OPTION_STEPS} actions "
+                f"({MAX_OPTION_STEPS * CONTROL_PERIOD_S:.0f} s of the gripper at least); "
                 "use a smaller max_steps"
             )
         trained_for = getattr(self.policy, "labels", {}).get("skill")

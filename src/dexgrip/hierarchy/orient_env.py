@@ -102,7 +102,9 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
     ``heading_tolerance - margin`` (25 deg), so that sensor errors below the margin cannot
     declare a success whose true orientation misses the 15 / 30 deg goal, and the IMU's rate
     below ``still_rate``, so that a reading its latency made stale while the ball rolls
-    cannot declare it either) or when the ball is
+    cannot declare it either; an option that reads the goal while the ball still turns first
+    pauses for up to ``settle_steps`` control periods, so that the option does not carry the
+    ball past the goal before the IMU reads it still) or when the ball is
     lost from the hand (the IR sensor stops seeing it). Truncates after ``max_episode_steps``
     high-level actions (registration default 50); an ``OrientEnv`` built directly has no
     limit (the loops of :mod:`dexgrip.training.hierarchical` then cut an episode at 1000).
@@ -129,13 +131,15 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
     | ``quadrant_margin`` | 0 deg | hysteresis of the quadrants (past the diagonals) |
     | ``lost_penalty`` | 50 | extra cost of losing the ball |
     | ``still_rate`` | 30 deg/s | a success is declared only while the IMU's rate is below it |
+    | ``settle_steps`` | 2 | pauses an option makes while the goal is read but the ball turns |
     | ``skill_kwargs`` | {} | passed to every :class:`SkillEnv` (lift_height, max_height, ...) |
     | ``sensors`` | ``"ideal"`` | sensor profile of the env's own ``MujocoBackend`` |
     | ``randomize`` | None | a new gripper drawn at every reset (see ``SkillEnv``) |
 
     ## Version History
 
-    * v0: initial version.
+    * v0: initial version; an option that reads the goal while the ball still turns now
+      pauses (``settle_steps``, default 2) before its gait goes on.
     """
 
     # not a ClassVar: gymnasium.Env declares metadata an instance variable
@@ -156,6 +160,7 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
         quadrant_margin: float = 0.0,
         lost_penalty: float = 50.0,
         still_rate: float = 30.0,
+        settle_steps: int = 2,
         skill_kwargs: dict[str, Any] | None = None,
         sensors: str | SensorProfile | dict[str, Any] | None = None,
         randomize: bool | str | dict[str, Any] | PhysicsRanges | None = None,
@@ -205,6 +210,11 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
         if not (np.isfinite(still_rate) and still_rate > 0):
             raise ValueError(f"still_rate={still_rate!r} must be a finite number > 0 deg/s")
         self.still_rate = float(np.radians(still_rate))  # rad/s
+        if isinstance(settle_steps, bool) or not (
+            isinstance(settle_steps, int | np.integer) and settle_steps >= 0
+        ):
+            raise ValueError(f"settle_steps={settle_steps!r} must be a whole number >= 0")
+        self.settle_steps = int(settle_steps)
         self._still = True
         self.start = start
         self.reward_mode = reward
@@ -306,27 +316,32 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
         info: dict[str, Any],
         before: HighLevelState,
     ) -> tuple[int, HighLevelState, bool, dict[str, Any]]:
-        """Run one option to its termination; returns steps, final state, fell, last info."""
+        """Run one option to its termination; returns the low-level steps (the policy's actions,
+        its settling pauses and its homing steps), final state, fell, last info."""
         option.begin()
-        hl, steps, fell, ended = before, 0, False, False
-        while True:
+        hl, steps, acted, fell, ended = before, 0, 0, False, False
+        while True:  # acted: the policy's actions, on which its cycle and max_steps count
             action = option.act(option.policy_observation(obs, info["levels"]))
             obs, _, terminated, _, info = env.step(action)
-            steps += 1
+            steps, acted = steps + 1, acted + 1
             at_home = bool(np.array_equal(info["levels"], self.home_levels))
             hl = self._hl = self._observe(info["height"], info["ball_euler"], info["gyro"])
             fell = fell or bool(info["dropped"])  # dropped / lost, or lower fell
+            if self.settle_steps and self.observer.success(hl) and not (self._still or terminated):
+                pauses, obs, hl, info, terminated = self._settle(env, hl)  # at the goal, turning
+                steps += pauses
+                fell = fell or bool(info["dropped"])
             if self._done(hl, info):
                 break
             ended = ended or terminated  # the skill's episode ended (a drop, or lower is down)
             if ended:  # finish the gait's cycle (in the air after a drop), then stop
-                cycle_done = steps % option.quantum == 0 and (at_home or not option.stop_at_home)
-                if cycle_done or steps >= option.max_steps:
+                cycle_done = acted % option.quantum == 0 and (at_home or not option.stop_at_home)
+                if cycle_done or acted >= option.max_steps:
                     break
                 continue
-            if steps >= option.max_steps:
+            if acted >= option.max_steps:
                 break
-            if hl.index != before.index and option.may_stop(steps, at_home):
+            if hl.index != before.index and option.may_stop(acted, at_home):
                 break
         if option.home_at_end and hl.held and not (ended or at_home or self._done(hl, info)):
             for _ in range(N_ACTORS * (N_LEVELS - 1)):  # each homing step is >= 1 level closer
@@ -340,6 +355,22 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
                 if terminated or self._done(hl, info):
                     break
         return steps, hl, fell, info
+
+    def _settle(
+        self, env: SkillEnv, hl: HighLevelState
+    ) -> tuple[int, np.ndarray, HighLevelState, dict[str, Any], bool]:
+        """Pause for up to ``settle_steps`` control periods while the sensors read the goal but
+        the ball still turns, so that the option does not carry it out of the goal before the
+        IMU reads it still. Returns the pauses, the last observation, state and info, and
+        whether the skill's episode ended."""
+        pauses = 0
+        while True:
+            obs, _, terminated, _, info = env.step(PAUSE_ACTION)
+            pauses += 1
+            hl = self._hl = self._observe(info["height"], info["ball_euler"], info["gyro"])
+            done = terminated or self._still or not self.observer.success(hl)
+            if done or pauses == self.settle_steps:
+                return pauses, obs, hl, info, terminated
 
     def _done(self, hl: HighLevelState, info: dict[str, Any]) -> bool:
         """Whether the episode ends here: the ball lost, or the goal reached."""
