@@ -144,6 +144,30 @@ def _swap_pairs(cycle: Cycle) -> Cycle:
     return tuple((j, i) for i, j in cycle)
 
 
+def _cycle(text: str) -> Cycle:
+    """``"6,1 2,6 7,2"`` -> ((6, 1), (2, 6), (7, 2))."""
+    try:
+        pairs = [tuple(int(m) for m in word.split(",")) for word in text.split()]
+    except ValueError:
+        pairs = []
+    if not pairs or any(len(p) != 2 or not all(1 <= m <= 7 for m in p) for p in pairs):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a cycle of moves i,j in 1-7")
+    return tuple((p[0], p[1]) for p in pairs)
+
+
+def _play_cycle(env: SkillEnv, cycle: Cycle, seed: int, steps: int = 24) -> tuple[bool, float]:
+    """Whether ``cycle`` dropped the ball from ``grasp`` within ``steps`` actions, and its
+    degrees per action about the skill's axis."""
+    env.reset(seed=seed)
+    turned = 0.0
+    for t in range(steps):
+        _, _, term, _, info = env.step(pair_to_action(*cycle[t % len(cycle)]))
+        turned += info["angle_change"]
+        if term:
+            return True, turned / steps
+    return False, turned / steps
+
+
 def screen(args: tuple[str, Cycle, int, float]) -> tuple[Cycle, float, bool]:
     """Degrees per action about the skill's axis (mean of two starts, or mean minus ``spread``
     standard deviations over ``ensemble`` randomised grippers), and whether it dropped."""
@@ -154,15 +178,9 @@ def screen(args: tuple[str, Cycle, int, float]) -> tuple[Cycle, float, bool]:
     dropped = False
     try:
         for seed in range(ensemble or 2):
-            env.reset(seed=seed)
-            turned = 0.0
-            for t in range(steps):
-                _, _, term, _, info = env.step(pair_to_action(*cycle[t % len(cycle)]))
-                turned += info["angle_change"]
-                if term:
-                    dropped = True
-                    break
-            per_start.append(turned / steps)
+            lost, speed = _play_cycle(env, cycle, seed, steps)
+            dropped = dropped or lost
+            per_start.append(speed)
     finally:
         env.close()
     if not ensemble:
@@ -197,30 +215,6 @@ def in_task(args: tuple[str, Cycle, int]) -> tuple[Cycle, float, float, float]:
         env.close()
     median = float(np.median(res.low_level_actions))
     return cycle, float(res.success.mean()), float(res.drops.sum() / tasks), median
-
-
-def _cycle(text: str) -> Cycle:
-    """``"6,1 2,6 7,2"`` -> ((6, 1), (2, 6), (7, 2))."""
-    try:
-        pairs = [tuple(int(m) for m in word.split(",")) for word in text.split()]
-    except ValueError:
-        pairs = []
-    if not pairs or any(len(p) != 2 or not all(1 <= m <= 7 for m in p) for p in pairs):
-        raise argparse.ArgumentTypeError(f"{text!r} is not a cycle of moves i,j in 1-7")
-    return tuple((p[0], p[1]) for p in pairs)
-
-
-def _play_cycle(env: SkillEnv, cycle: Cycle, seed: int, steps: int = 24) -> tuple[bool, float]:
-    """Whether ``cycle`` dropped the ball from ``grasp`` within ``steps`` actions, and its
-    degrees per action about the skill's axis."""
-    env.reset(seed=seed)
-    turned = 0.0
-    for t in range(steps):
-        _, _, term, _, info = env.step(pair_to_action(*cycle[t % len(cycle)]))
-        turned += info["angle_change"]
-        if term:
-            return True, turned / steps
-    return False, turned / steps
 
 
 _ROBUST_ENVS: dict[bool, SkillEnv] = {}
