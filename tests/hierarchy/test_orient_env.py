@@ -233,9 +233,9 @@ def test_an_option_pauses_while_the_goal_is_read_but_the_ball_still_turns() -> N
         calls: list[tuple[int, bool, bool, bool]] = []  # pauses, goal, turning, then declared
         settle = env._settle
 
-        def logged(skill_env: object, hl: object) -> tuple:
+        def logged(skill_env: object) -> tuple:
             goal, turning = env.observer.success(env._hl), not env._still
-            out = settle(skill_env, hl)
+            out = settle(skill_env)
             calls.append((out[0], goal, turning, env.observer.success(out[2]) and env._still))
             return out
 

@@ -328,7 +328,7 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
             hl = self._hl = self._observe(info["height"], info["ball_euler"], info["gyro"])
             fell = fell or bool(info["dropped"])  # dropped / lost, or lower fell
             if self.settle_steps and self.observer.success(hl) and not (self._still or terminated):
-                pauses, obs, hl, info, terminated = self._settle(env, hl)  # at the goal, turning
+                pauses, obs, hl, info, terminated = self._settle(env)  # at the goal, turning
                 steps += pauses
                 fell = fell or bool(info["dropped"])
             if self._done(hl, info):
@@ -357,7 +357,7 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
         return steps, hl, fell, info
 
     def _settle(
-        self, env: SkillEnv, hl: HighLevelState
+        self, env: SkillEnv
     ) -> tuple[int, np.ndarray, HighLevelState, dict[str, Any], bool]:
         """Pause for up to ``settle_steps`` control periods while the sensors read the goal but
         the ball still turns, so that the option does not carry it out of the goal before the
