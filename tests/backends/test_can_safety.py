@@ -297,18 +297,28 @@ def test_send_error_in_the_middle_of_a_set_latches_a_hold() -> None:
 
 
 # --- 5. reboots and version changes -----------------------------------------------------------
+def _reboot_and_drive(
+    ctl: Any, be: Any, refusal: str, before_reboot: Callable[[], None] | None = None
+) -> None:
+    """Drive the grasp, reboot the controller (``before_reboot()`` first) and check that the
+    backend refuses to drive on (``refusal``) and never drives it without re-activation."""
+    s = be.reset("grasp")
+    be.advance()
+    boot = ctl.boot_id
+    if before_reboot is not None:
+        before_reboot()
+    ctl.reboot()
+    assert ctl.wait_until(lambda c: c.boot_id != boot and c.state == ControllerState.READY)
+    with pytest.raises(HardwareError, match=refusal):
+        for _ in range(20):
+            be.command(s.actor_targets)
+            be.advance()
+    assert ctl.state != ControllerState.ACTIVE  # never driven on without re-activation
+
+
 def test_controller_reboot_while_active_forces_reactivation() -> None:
     with sim_rig(backend=FAST) as (ctl, be):
-        s = be.reset("grasp")
-        be.advance()
-        boot = ctl.boot_id
-        ctl.reboot()
-        assert ctl.wait_until(lambda c: c.boot_id != boot and c.state == ControllerState.READY)
-        with pytest.raises(HardwareError, match="controller (rebooted|left ACTIVE)"):
-            for _ in range(20):
-                be.command(s.actor_targets)
-                be.advance()
-        assert ctl.state != ControllerState.ACTIVE  # never driven on without re-activation
+        _reboot_and_drive(ctl, be, "controller (rebooted|left ACTIVE)")
         be.reset("grasp")
         assert ctl.state == ControllerState.ACTIVE
         be.advance()
@@ -341,17 +351,10 @@ def test_a_reboot_whose_heartbeats_are_lost_is_adopted_by_the_next_reset() -> No
     tx = Switch()
     settings = {**FAST, "connect_timeout": 1.0}  # the longest wait for a heartbeat
     with sim_rig(controller={"tx_filter": tx}, backend=settings) as (ctl, be):
-        s = be.reset("grasp")
-        be.advance()
-        boot = ctl.boot_id
-        tx.drop = {FrameId.CONTROLLER_HEARTBEAT}  # every heartbeat lost until the reset
-        ctl.reboot()
-        assert ctl.wait_until(lambda c: c.boot_id != boot and c.state == ControllerState.READY)
-        with pytest.raises(HardwareError, match="controller left ACTIVE"):
-            for _ in range(20):
-                be.command(s.actor_targets)
-                be.advance()
-        assert ctl.state != ControllerState.ACTIVE
+        lose_heartbeats = {FrameId.CONTROLLER_HEARTBEAT}  # every one lost until the reset
+        _reboot_and_drive(
+            ctl, be, "controller left ACTIVE", lambda: setattr(tx, "drop", lose_heartbeats)
+        )
         tx.drop = set()
         be.reset("grasp")
         assert be.stats["controller_changes"] == 1 and ctl.state == ControllerState.ACTIVE
