@@ -53,6 +53,7 @@ import argparse
 import itertools
 from collections.abc import Iterator
 from multiprocessing import Pool
+from typing import Any
 
 import numpy as np
 
@@ -194,27 +195,33 @@ def in_task(args: tuple[str, Cycle, int]) -> tuple[Cycle, float, float, float]:
     ``kind``: ``"tilt"`` (all four tilts from an x cycle), ``"tilt_y"`` (the y tilts from a y
     cycle), ``"start"`` (the current tilts with this start cycle) or ``"twist"``."""
     kind, cycle, tasks, ensemble = args
-    import gymnasium as gym
-
-    from dexgrip.hierarchy import OptionSet
-    from dexgrip.hierarchy.rule import QuadrantRulePolicy
-    from dexgrip.training.hierarchical import evaluate_orient
-
     if kind == "tilt_y":
         gaits = {k: v for k, v in scripted.tilt_scripts(_swap_pairs(cycle)).items() if "_y_" in k}
     elif kind == "start":
         gaits = scripted.tilt_scripts(scripted.SCRIPTS["rotate_x_neg"].cycle, start=cycle)
     else:
         gaits = (scripted.tilt_scripts if kind == "tilt" else scripted.twist_scripts)(cycle)
-    scripted.SCRIPTS.update(gaits)  # this worker's gaits; the others stay
-    world = {"randomize": True, "sensors": "realistic"} if ensemble else {}
-    env = gym.make("dexgrip/Orient-v0", options=OptionSet.hand_coded(), **world)  # 50 actions
-    try:
-        res = evaluate_orient(env, QuadrantRulePolicy(), tasks, seed=1000)
-    finally:
-        env.close()
+    res = _rule_policy_tasks(gaits, tasks, seed=1000, randomised=bool(ensemble))
     median = float(np.median(res.low_level_actions))
     return cycle, float(res.success.mean()), float(res.drops.sum() / tasks), median
+
+
+def _rule_policy_tasks(gaits: dict[str, Any], tasks: int, *, seed: int, randomised: bool) -> Any:
+    """``tasks`` episodes of the task (rule policy, hand-coded options) with ``gaits`` in
+    place of this worker's gaits; randomised grippers with ``realistic`` sensors, or nominal."""
+    import gymnasium as gym
+
+    from dexgrip.hierarchy import OptionSet
+    from dexgrip.hierarchy.rule import QuadrantRulePolicy
+    from dexgrip.training.hierarchical import evaluate_orient
+
+    scripted.SCRIPTS.update(gaits)  # this worker's gaits; the others stay
+    world = {"randomize": True, "sensors": "realistic"} if randomised else {}
+    env = gym.make("dexgrip/Orient-v0", options=OptionSet.hand_coded(), **world)  # 50 actions
+    try:
+        return evaluate_orient(env, QuadrantRulePolicy(), tasks, seed=seed)
+    finally:
+        env.close()
 
 
 _ROBUST_ENVS: dict[bool, SkillEnv] = {}
@@ -273,20 +280,9 @@ def robust_in_task(args: tuple[str, Cycle, int]) -> tuple[str, Cycle, float, flo
     in the task (rule policy): ``"randomised"`` (realistic sensors, seed 5000) or
     ``"nominal"`` (seed 10000)."""
     world, cycle, tasks = args
-    import gymnasium as gym
-
-    from dexgrip.hierarchy import OptionSet
-    from dexgrip.hierarchy.rule import QuadrantRulePolicy
-    from dexgrip.training.hierarchical import evaluate_orient
-
-    scripted.SCRIPTS.update(scripted.twist_scripts(cycle))  # this worker's twists
     randomised = world == "randomised"
-    kwargs = {"randomize": True, "sensors": "realistic"} if randomised else {}
-    env = gym.make("dexgrip/Orient-v0", options=OptionSet.hand_coded(), **kwargs)
-    try:
-        res = evaluate_orient(env, QuadrantRulePolicy(), tasks, seed=5000 if randomised else 10000)
-    finally:
-        env.close()
+    seed = 5000 if randomised else 10000
+    res = _rule_policy_tasks(scripted.twist_scripts(cycle), tasks, seed=seed, randomised=randomised)
     summary = res.summary()
     drops = float(res.drops.sum() / tasks)
     median = float(summary["median_low_level_actions"])
