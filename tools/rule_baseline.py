@@ -1,7 +1,8 @@
 """The hand-coded high level over a set of options: where an episode's actions go.
 
 python tools/rule_baseline.py [--starts 200] [--first-seed 10000] [--quadrant-margin 0] [--margin 5]
-                              [--settle-steps 2]
+                              [--settle-steps 2] [--cycle-stops]
+python tools/rule_baseline.py --randomize [--only actuator_lag=0.7] [--sensors realistic]
 python tools/rule_baseline.py --options runs/full/options [--learned home_at_end=false]
                               [--gaits rotate_right,rotate_left]
 
@@ -14,7 +15,15 @@ gait starts after another skill (the first cycle of such a start turns the ball 
 ``--options`` takes a frozen options folder (default: the hand-coded gaits); ``--learned
 KEY=VALUE`` (repeatable, the value is JSON) changes an ``Option`` field of its learned options
 (``home_at_end=false stop_at_home=true`` is how learned options ended before
-``home_at_end``); ``--gaits`` puts the hand-coded gaits of those skills in their place.
+``home_at_end``); ``--gaits`` puts the hand-coded gaits of those skills in their place;
+``--cycle-stops`` lets the tilt gaits stop only at the end of a cycle, as before they stopped
+on top mid-cycle (``stop_on_top=False, home_at_end=False``).
+
+``--randomize`` draws a gripper from the default ``PhysicsRanges`` at every start;
+``--only NAME=VALUE`` instead keeps the nominal gripper but for one range, fixed at
+``VALUE`` (a one-at-a-time perturbation, as in ``dexgrip robustness``). ``--sensors``
+chooses the sensor profile (default ``realistic`` with either, else ``ideal``). The success
+printed first is the one the sensors declared, then the simulator's true one.
 """
 
 from __future__ import annotations
@@ -26,9 +35,12 @@ from collections import Counter
 
 import numpy as np
 
+from dexgrip.backends.randomization import PhysicsRanges
 from dexgrip.constants import SKILLS
 from dexgrip.hierarchy import Option, OptionSet, OrientEnv, hand_coded_option
+from dexgrip.hierarchy.options import TILT_SKILLS
 from dexgrip.hierarchy.rule import QuadrantRulePolicy
+from dexgrip.training.truth import true_success
 
 TILTS = {1, 2, 3, 4}
 
@@ -54,10 +66,26 @@ def _options(args: argparse.Namespace) -> OptionSet:
 
     def chosen(option: Option) -> Option:
         if option.skill in gaits:
-            return hand_coded_option(option.skill)
-        return dataclasses.replace(option, **changes) if option.source == "agent" else option
+            option = hand_coded_option(option.skill)
+        elif option.source == "agent":
+            option = dataclasses.replace(option, **changes)
+        if args.cycle_stops and option.source == "hand_coded" and option.skill in TILT_SKILLS:
+            option = dataclasses.replace(option, stop_on_top=False, home_at_end=False)
+        return option
 
     return OptionSet([chosen(o) for o in options])
+
+
+def _ranges(args: argparse.Namespace) -> PhysicsRanges | None:
+    if args.only:
+        name, _, value = args.only.partition("=")
+        try:
+            return PhysicsRanges().only(name, (float(value), float(value)))
+        except (TypeError, ValueError) as exc:
+            raise SystemExit(
+                f"--only {args.only!r}: give NAME=VALUE of a PhysicsRanges field ({exc})"
+            ) from None
+    return PhysicsRanges() if args.randomize else None
 
 
 def main() -> None:
@@ -70,15 +98,22 @@ def main() -> None:
     parser.add_argument("--options", default=None, help="a frozen options folder")
     parser.add_argument("--learned", action="append", default=[], help="KEY=JSON")
     parser.add_argument("--gaits", default="", help="skills whose gaits replace them")
+    parser.add_argument("--cycle-stops", action="store_true", help="tilts stop at cycle ends")
+    parser.add_argument("--randomize", action="store_true", help="default PhysicsRanges")
+    parser.add_argument("--only", default="", help="NAME=VALUE: one range, fixed")
+    parser.add_argument("--sensors", default=None, help="ideal or realistic")
     args = parser.parse_args()
+    ranges = _ranges(args)
     env = OrientEnv(
         _options(args),
         margin=args.margin,
         quadrant_margin=args.quadrant_margin,
         settle_steps=args.settle_steps,
+        randomize=ranges,
+        sensors=args.sensors or ("ideal" if ranges is None else "realistic"),
     )
     policy = QuadrantRulePolicy()
-    low, high, successes, drops, lifts = [], [], 0, 0, []
+    low, high, successes, truths, drops, lifts = [], [], 0, 0, 0, []
     per_skill: Counter[str] = Counter()
     dropped_in: Counter[str] = Counter()
     tilt_starts: Counter[str] = Counter()
@@ -99,13 +134,15 @@ def main() -> None:
         low.append(info["low_level_steps"])
         high.append(actions)
         successes += int(info["success"])
+        truths += int(bool(true_success(env)))
         drops += info["drops"]
     env.close()
     n = args.starts
     print(
-        f"{n} starts: success {successes}/{n}, drops {drops} "
+        f"{n} starts: success {successes}/{n} (true {truths}/{n}), drops {drops} "
         f"{dict(+dropped_in)}, low-level median {np.median(low):g} (mean {np.mean(low):.1f}, "
-        f"max {max(low)}), high-level median {np.median(high):g}, longest lift {max(lifts)}"
+        f"max {max(low)}), high-level median {np.median(high):g} ({high.count(50)} ran out of "
+        f"the 50), longest lift {max(lifts)}"
     )
     print("low-level actions per episode:", {k: round(v / n, 1) for k, v in per_skill.items()})
     print("tilt gait starts per episode:", {k: round(v / n, 2) for k, v in tilt_starts.items()})

@@ -18,6 +18,7 @@ from dexgrip.envs.scripted import SCRIPTS
 from dexgrip.hierarchy.options import (
     SKILL_ACTION_SPACE,
     SKILL_OBSERVATION_SPACE,
+    TILT_SKILLS,
     Option,
     OptionSet,
     OptionSetError,
@@ -85,14 +86,18 @@ def test_settings_and_both_observation_survive_a_round_trip(tmp_path: Path) -> N
     saved = OptionSet(options).save(tmp_path / "opts")
     loaded = OptionSet.load(saved)
     assert loaded[5].observation == "both" and loaded[5].stop_at_home and loaded[5].quantum == 2
-    assert loaded[5].home_at_end and not loaded[4].home_at_end
+    assert loaded[5].home_at_end and not loaded[6].home_at_end
     assert loaded[1].quantum == 2 and loaded[1].max_steps == 20
-    # a manifest written before home_at_end existed loads with it off (as it then ran)
+    # the tilt gaits stop on top and step home; the other gaits do neither
+    assert [o.stop_on_top for o in loaded] == [s in TILT_SKILLS for s in dexgrip.SKILLS]
+    assert all(o.home_at_end for o in loaded if o.skill in TILT_SKILLS)
+    # a manifest written before home_at_end and stop_on_top existed loads with them off (as
+    # it then ran)
     manifest = json.loads((saved / "manifest.json").read_text())
     for entry in manifest["options"]:
-        del entry["home_at_end"]
+        del entry["home_at_end"], entry["stop_on_top"]
     (saved / "manifest.json").write_text(json.dumps(manifest))
-    assert not any(o.home_at_end for o in OptionSet.load(saved))
+    assert not any(o.home_at_end or o.stop_on_top for o in OptionSet.load(saved))
 
 
 def _levels(**off: tuple[int, int]) -> np.ndarray:

@@ -256,3 +256,62 @@ def test_an_option_pauses_while_the_goal_is_read_but_the_ball_still_turns() -> N
         OrientEnv(settle_steps=True)
     with pytest.raises(ValueError, match="settle_steps=1.5"):
         OrientEnv(settle_steps=1.5)  # type: ignore[arg-type]
+
+
+def test_a_tilt_gait_stops_as_soon_as_the_target_reaches_the_top(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """``stop_on_top``: a tilt gait that brings the target on top mid-cycle stops there and
+    steps home (unless that is the goal), instead of finishing its cycle and carrying the
+    target past the top; the tasks take fewer low-level actions in all."""
+    from dexgrip.hierarchy import Option
+    from dexgrip.hierarchy.options import TILT_SKILLS, SettingsOnlyPolicy
+    from dexgrip.hierarchy.rule import QuadrantRulePolicy
+
+    now: dict[str, object] = {}  # the env and the state its running option started in
+    stops: list[tuple[int, bool]] = []  # a tilt's policy actions, and whether it entered the top
+    may_stop = Option.may_stop
+
+    def logged_stop(self: Option, steps: int, at_home: bool = True, to_top: bool = False) -> bool:
+        stop = may_stop(self, steps, at_home, to_top)
+        if stop and self.skill in TILT_SKILLS:
+            env, before = now["env"], now["before"]
+            stops.append((steps, env._hl.on_top and not before.on_top))  # type: ignore[attr-defined]
+        return stop
+
+    monkeypatch.setattr(Option, "may_stop", logged_stop)
+
+    def run(options: OptionSet) -> tuple[list[tuple[bool, bool]], np.ndarray]:
+        env = OrientEnv(options)
+        now["env"] = env
+        ends: list[tuple[bool, bool]] = []  # tilt runs that stopped mid-cycle: home, goal
+        run_option = env._run_option
+
+        def logged(option: Option, skill_env: object, obs: np.ndarray, info: dict, before: object):
+            now["before"], stopped = before, len(stops)
+            steps, hl, fell, last = run_option(option, skill_env, obs, info, before)  # type: ignore[arg-type]
+            if len(stops) > stopped and stops[-1][0] % 6:
+                home = bool(np.array_equal(last["levels"], env.home_levels))
+                ends.append((home, env.observer.success(hl)))
+            return steps, hl, fell, last
+
+        env._run_option = logged  # type: ignore[method-assign]
+        res = evaluate_orient(env, QuadrantRulePolicy(), 20, seed=21)
+        env.close()
+        return ends, res.low_level_actions
+
+    assert all(o.stop_on_top == (o.skill in TILT_SKILLS) for o in OptionSet.hand_coded())
+    ends, stopping = run(OptionSet.hand_coded())
+    mid_cycle = [entered for steps, entered in stops if steps % 6]
+    assert mid_cycle, "no tilt stopped mid-cycle in 20 tasks"
+    assert all(mid_cycle)  # only a reading that entered the top stopped a tilt mid-cycle
+    assert len(ends) == len(mid_cycle) and all(home or goal for home, goal in ends)
+    stops.clear()
+    _, cycling = run(OptionSet.hand_coded().with_termination(stop_on_top=False))
+    assert stops and all(steps % 6 == 0 for steps, _ in stops)
+    assert stopping.sum() < cycling.sum()  # fewer actions in all
+    settings = {"quantum": 6, "min_steps": 3}
+    plain = Option("rotate_x_pos", SettingsOnlyPolicy(), **settings)
+    on_top = Option("rotate_x_pos", SettingsOnlyPolicy(), stop_on_top=True, **settings)
+    assert not plain.may_stop(4, to_top=True) and on_top.may_stop(4, to_top=True)
+    assert not on_top.may_stop(4) and not on_top.may_stop(2, to_top=True)  # min_steps holds

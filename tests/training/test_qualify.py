@@ -88,7 +88,7 @@ def test_a_slower_skill_is_replaced_by_its_gait() -> None:
     options = [hand_coded_option(s) for s in dexgrip.SKILLS]
     i = dexgrip.SKILLS.index("rotate_right")
     options[i] = Option("rotate_right", WaitingGait("rotate_right"), quantum=6, max_steps=48)
-    chosen, report = qualify_options(OptionSet(options), episodes=12, confirm_episodes=0, seed=5)
+    chosen, report = qualify_options(OptionSet(options), episodes=16, confirm_episodes=0, seed=5)
     ((stage,),) = [r.stages for r in report]
     assert stage.low_level_difference > 0 and stage.learned_low_level > stage.hand_low_level
     assert stage.better_on == [] and not report[0].kept_learned
@@ -161,17 +161,17 @@ def test_a_longer_trial_begins_with_the_tasks_of_a_shorter_one() -> None:
 
 
 def test_rule_policy_over_the_gaits_meets_the_headline_targets() -> None:
-    """The headline's floor on 100 starts: no failure, no drop, medians near the targets (<= 60
-    low-level and <= 12 high-level actions on the 1000 starts of the pipeline's evaluation).
-    These 100 starts give 63.5 and 8 with today's gaits (their first 20 alone 69: 20 starts
-    are too few for a median of this spread); the first gaits needed 95-101 here."""
+    """The headline's floor on 100 starts: no failure, no drop, medians within the targets
+    (<= 60 low-level and <= 12 high-level actions on the 1000 starts of the pipeline's
+    evaluation). These 100 starts give 55 and 7 with today's gaits, 63.5 and 8 when the tilts
+    stopped only at the end of a cycle; the first gaits needed 95-101 here."""
     import gymnasium as gym
 
     env = gym.make("dexgrip/Orient-v0")
     res = evaluate_orient(env, QuadrantRulePolicy(), 100, seed=21)
     env.close()
     assert res.success.all() and res.drops.sum() == 0
-    assert np.median(res.low_level_actions) <= 65
+    assert np.median(res.low_level_actions) <= 60
     assert np.median(res.high_level_actions) <= 12
 
 

@@ -7,7 +7,12 @@ termination rule. An option ends, whichever comes first:
 - after ``max_steps`` actions of its policy;
 - when the high-level state changes (``until_state_change``), but not before ``min_steps``
   and only after a whole number of ``quantum`` actions (a hand-coded gait stops at the end of
-  a cycle, where its fingers are back at the levels it started from);
+  a cycle, where its fingers are back at the levels it started from), except:
+- with ``stop_on_top`` (and ``until_state_change``), when the target reaches the top (a
+  change into an on-top state), not before ``min_steps`` but mid-cycle too: a tilt gait's
+  cycle turns the ball further than the top band is wide, so at the end of a cycle the
+  target is often past the top again (the hand-coded tilts stop so, and then step home;
+  ``docs/skills.md``);
 - when the task's goal is reached.
 
 Those counts are the policy's own actions: the pauses the task makes while the ball settles
@@ -17,8 +22,8 @@ steps of the option too, but they are not the policy's.
 With ``home_at_end`` an option that ends (but for a drop or the goal) with the ball held and
 its commanded levels off the grasp levels first steps them back (:func:`homing_action`), so
 the next option starts where skills start; learned options do this by default
-(:func:`learned_defaults`; not ``lower``), gaits end their closed cycles at the grasp levels
-anyway.
+(:func:`learned_defaults`; not ``lower``), and the tilt gaits, which may stop mid-cycle on
+top; the other gaits end their closed cycles at the grasp levels anyway.
 
 Each option also has an *initiation set* (Sutton, Precup & Singh 1999): ``lift`` can start
 only while the ball is down, the z twists (``rotate_right``, ``rotate_left``) only while it is
@@ -72,7 +77,9 @@ TWIST_INITIATION_SETS = ("top", "held", "any")
 #: 0.2 s control period, where the whole task takes about 60 (the paper).
 MAX_OPTION_STEPS = 1000
 _INT_SETTINGS = ("max_steps", "min_steps", "quantum")
-_BOOL_SETTINGS = ("until_state_change", "stop_at_home", "home_at_end")
+_BOOL_SETTINGS = ("until_state_change", "stop_at_home", "home_at_end", "stop_on_top")
+#: The x/y tilts, whose gaits stop on top mid-cycle (``stop_on_top``) and then step home.
+TILT_SKILLS = ("rotate_x_pos", "rotate_y_pos", "rotate_x_neg", "rotate_y_neg")
 MANIFEST_FORMAT = "dexgrip.optionset"
 MANIFEST_VERSION = 1
 
@@ -122,7 +129,7 @@ class Option:
         min_steps: actions of the policy before a high-level state change may end it.
         until_state_change: end when the high-level state changes.
         quantum: the option may only end on a state change after a multiple of this many of
-            its policy's actions;
+            its policy's actions (but see ``stop_on_top``);
             if the ball drops mid-cycle the gait still finishes its cycle (in the air), so the
             fingers are back at their cycle's levels for the next option.
         initiation: where the option can start: ``"down"`` (ball on the seat), ``"held"``,
@@ -137,6 +144,9 @@ class Option:
             count as the option's), so the next option starts at the grasp levels, or as
             close to them as this skill's moves get (both fingers of a pair move at once, so
             an offset another skill's lateral convention made may stay).
+        stop_on_top: a state change that brings the target on top ends the option at once,
+            not before ``min_steps`` but whatever ``quantum`` and ``stop_at_home`` say (with
+            ``home_at_end`` it then steps home; without, it hands over mid-cycle).
         observation: what the policy sees: ``"measured"`` (12 measured levels, the paper's
             state) or ``"both"`` (measured then commanded levels, 24 values).
         source: ``"agent"`` (a saved agent) or ``"hand_coded"``.
@@ -151,6 +161,7 @@ class Option:
     initiation: str = ""
     stop_at_home: bool = False
     home_at_end: bool = False
+    stop_on_top: bool = False
     observation: str = "measured"
     source: str = "agent"
 
@@ -218,15 +229,15 @@ class Option:
             out["gait"] = _gait_record(self.policy)
         return out
 
-    def may_stop(self, steps: int, at_home: bool = True) -> bool:
+    def may_stop(self, steps: int, at_home: bool = True, to_top: bool = False) -> bool:
         """Whether a high-level state change may end the option after ``steps`` steps
-        (``at_home``: the commanded levels are the grasp levels)."""
-        return (
-            self.until_state_change
-            and steps >= self.min_steps
-            and steps % self.quantum == 0
-            and (at_home or not self.stop_at_home)
-        )
+        (``at_home``: the commanded levels are the grasp levels; ``to_top``: the change
+        brought the target on top)."""
+        if not (self.until_state_change and steps >= self.min_steps):
+            return False
+        if to_top and self.stop_on_top:
+            return True
+        return steps % self.quantum == 0 and (at_home or not self.stop_at_home)
 
     def policy_observation(self, obs: np.ndarray, levels: np.ndarray) -> np.ndarray:
         """What the frozen policy is fed: measured levels, or measured + commanded."""
@@ -326,9 +337,12 @@ def hand_coded_option(skill: str, **overrides: Any) -> Option:
     Defaults: a gait with a prefix (``lift``, ``lower``: their cycle is a one-step pause; a
     tilt's start cycle) finishes the prefix (``min_steps``); a cyclic gait stops only at the end
     of a cycle (``quantum`` = cycle length; a prefix must be a whole number of cycles long), so
-    the fingers are back at the grasp levels between options; ``max_steps`` is the largest
-    multiple of the cycle not above 40 (at least the prefix). ``overrides``: :class:`Option`
-    fields, or ``twist_initiation`` (:func:`option_overrides`).
+    the fingers are back at the grasp levels between options, but a tilt stops as soon as the
+    target reaches the top and then steps home (``stop_on_top``, ``home_at_end``; the
+    homing also brings back to the grasp levels a tilt started off them by the option
+    before);
+    ``max_steps`` is the largest multiple of the cycle not above 40 (at least the prefix).
+    ``overrides``: :class:`Option` fields, or ``twist_initiation`` (:func:`option_overrides`).
     """
     overrides = option_overrides(skill, overrides)
     policy = HandCodedSkill(skill)
@@ -344,6 +358,8 @@ def hand_coded_option(skill: str, **overrides: Any) -> Option:
         "min_steps": max(prefix, 1),
         "quantum": cycle,
         "max_steps": max(prefix, 40 // cycle * cycle),
+        "stop_on_top": skill in TILT_SKILLS,
+        "home_at_end": skill in TILT_SKILLS,
     }
     kwargs.update(overrides)
     return Option(skill, policy, source="hand_coded", **kwargs)
@@ -439,6 +455,8 @@ class OptionSet(Sequence[Option]):
         for entry in entries:
             skill = entry["skill"]
             term = {k: entry[k] for k in _TERMINATION_KEYS if k in entry}
+            for key in ("home_at_end", "stop_on_top"):  # saved before they existed: off
+                term.setdefault(key, False)
             source = entry.get("source", "agent")
             if source not in ("agent", "hand_coded"):
                 raise OptionSetError(

@@ -135,9 +135,11 @@ class OptionOverrides(_Overrides):
         max_steps: most low-level actions of one option run.
         min_steps: fewest low-level actions before the option may stop.
         until_state_change: stop at a high-level state change.
-        quantum: the option stops only after a whole number of these actions.
+        quantum: the option stops only after a whole number of these actions (but see
+            stop_on_top).
         stop_at_home: stop when the fingers are back at the grasp levels.
         home_at_end: step the fingers back to the grasp levels before handing over.
+        stop_on_top: stop as soon as the target reaches the top, mid-cycle too.
         twist_initiation: the initiation set of the z twists (top, held or any; lift and
             the tilts keep theirs).
     """
@@ -148,6 +150,7 @@ class OptionOverrides(_Overrides):
     quantum: int | None = None
     stop_at_home: bool | None = None
     home_at_end: bool | None = None
+    stop_on_top: bool | None = None
     twist_initiation: str | None = None
 
     def __post_init__(self) -> None:
