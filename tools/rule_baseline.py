@@ -2,7 +2,7 @@
 
 python tools/rule_baseline.py [--starts 200] [--first-seed 10000] [--quadrant-margin 0] [--margin 5]
                               [--settle-steps 2] [--cycle-stops]
-python tools/rule_baseline.py --randomize [--only actuator_lag=0.7] [--sensors realistic]
+python tools/rule_baseline.py --randomize | --only actuator_lag=0.7 [--sensors realistic]
 python tools/rule_baseline.py --options runs/full/options [--learned home_at_end=false]
                               [--gaits rotate_right,rotate_left]
 
@@ -20,8 +20,8 @@ KEY=VALUE`` (repeatable, the value is JSON) changes an ``Option`` field of its l
 on top mid-cycle (``stop_on_top=False, home_at_end=False``).
 
 ``--randomize`` draws a gripper from the default ``PhysicsRanges`` at every start;
-``--only NAME=VALUE`` instead keeps the nominal gripper but for one range, fixed at
-``VALUE`` (a one-at-a-time perturbation, as in ``dexgrip robustness``). ``--sensors``
+``--only CONDITION`` instead takes one of ``dexgrip robustness``'s one-at-a-time conditions
+(the nominal gripper but for one range at one end, named like ``actuator_lag=0.7``). ``--sensors``
 chooses the sensor profile (default ``realistic`` with either, else ``ideal``). The success
 printed first is the one the sensors declared, then the simulator's true one.
 """
@@ -40,9 +40,10 @@ from dexgrip.constants import SKILLS
 from dexgrip.hierarchy import Option, OptionSet, OrientEnv, hand_coded_option
 from dexgrip.hierarchy.options import TILT_SKILLS
 from dexgrip.hierarchy.rule import QuadrantRulePolicy
+from dexgrip.training.robustness import conditions
 from dexgrip.training.truth import true_success
 
-TILTS = {1, 2, 3, 4}
+TILTS = {SKILLS.index(s) for s in TILT_SKILLS}
 
 
 def _after(previous: int | None) -> str:
@@ -78,13 +79,10 @@ def _options(args: argparse.Namespace) -> OptionSet:
 
 def _ranges(args: argparse.Namespace) -> PhysicsRanges | None:
     if args.only:
-        name, _, value = args.only.partition("=")
-        try:
-            return PhysicsRanges().only(name, (float(value), float(value)))
-        except (TypeError, ValueError) as exc:
-            raise SystemExit(
-                f"--only {args.only!r}: give NAME=VALUE of a PhysicsRanges field ({exc})"
-            ) from None
+        named = {c.name: c.ranges for c in conditions()}
+        if args.only not in named:
+            raise SystemExit(f"--only {args.only!r}: choose one of {sorted(named)}")
+        return named[args.only]
     return PhysicsRanges() if args.randomize else None
 
 
@@ -100,7 +98,7 @@ def main() -> None:
     parser.add_argument("--gaits", default="", help="skills whose gaits replace them")
     parser.add_argument("--cycle-stops", action="store_true", help="tilts stop at cycle ends")
     parser.add_argument("--randomize", action="store_true", help="default PhysicsRanges")
-    parser.add_argument("--only", default="", help="NAME=VALUE: one range, fixed")
+    parser.add_argument("--only", default="", help="a robustness condition, NAME=END")
     parser.add_argument("--sensors", default=None, help="ideal or realistic")
     args = parser.parse_args()
     ranges = _ranges(args)

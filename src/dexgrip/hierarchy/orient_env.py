@@ -268,12 +268,8 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
         obs, info = env.continue_episode()
         before = self._hl
         if not option.can_start(before.held, before.on_top):
-            _, _, _, _, info = env.step(PAUSE_ACTION)  # declined: hold one control period
-            steps, hl, fell = (
-                1,
-                self._observe(info["height"], info["ball_euler"], info["gyro"]),
-                False,
-            )
+            _, _, info, hl = self._step_observed(env, PAUSE_ACTION)  # declined: hold one period
+            steps, fell = 1, False
         else:
             steps, hl, fell, info = self._run_option(option, env, obs, info, before)
         self._reading = env.reading
@@ -322,10 +318,9 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
         hl, steps, acted, fell, ended = before, 0, 0, False, False
         while True:  # acted: the policy's actions, on which its cycle and max_steps count
             action = option.act(option.policy_observation(obs, info["levels"]))
-            obs, _, terminated, _, info = env.step(action)
+            obs, terminated, info, hl = self._step_observed(env, action)
             steps, acted = steps + 1, acted + 1
             at_home = bool(np.array_equal(info["levels"], self.home_levels))
-            hl = self._hl = self._observe(info["height"], info["ball_euler"], info["gyro"])
             fell = fell or bool(info["dropped"])  # dropped / lost, or lower fell
             if self.settle_steps and self.observer.success(hl) and not (self._still or terminated):
                 pauses, obs, hl, info, terminated = self._settle(env)  # at the goal, turning
@@ -349,9 +344,8 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
                 homing = homing_action(info["levels"], self.home_levels, env.mapping.deltas)
                 if homing is None:
                     break
-                _, _, terminated, _, info = env.step(homing)
+                _, terminated, info, hl = self._step_observed(env, homing)
                 steps += 1
-                hl = self._hl = self._observe(info["height"], info["ball_euler"], info["gyro"])
                 fell = fell or bool(info["dropped"])
                 if terminated or self._done(hl, info):
                     break
@@ -366,12 +360,20 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
         whether the skill's episode ended."""
         pauses = 0
         while True:
-            obs, _, terminated, _, info = env.step(PAUSE_ACTION)
+            obs, terminated, info, hl = self._step_observed(env, PAUSE_ACTION)
             pauses += 1
-            hl = self._hl = self._observe(info["height"], info["ball_euler"], info["gyro"])
             done = terminated or self._still or not self.observer.success(hl)
             if done or pauses == self.settle_steps:
                 return pauses, obs, hl, info, terminated
+
+    def _step_observed(
+        self, env: SkillEnv, action: int
+    ) -> tuple[np.ndarray, bool, dict[str, Any], HighLevelState]:
+        """One low-level step of ``env``: its observation, whether its episode ended, its info
+        and the high-level state read after it (kept as the latest)."""
+        obs, _, terminated, _, info = env.step(action)
+        self._hl = self._observe(info["height"], info["ball_euler"], info["gyro"])
+        return obs, terminated, info, self._hl
 
     def _done(self, hl: HighLevelState, info: dict[str, Any]) -> bool:
         """Whether the episode ends here: the ball lost, or the goal reached."""
