@@ -1,7 +1,7 @@
 """The hand-coded high level over a set of options: where an episode's actions go.
 
 python tools/rule_baseline.py [--starts 200] [--first-seed 10000] [--quadrant-margin 0] [--margin 5]
-                              [--settle-steps 2] [--cycle-stops]
+                              [--settle-steps 2] [--cycle-stops] [--beside-top 90]
 python tools/rule_baseline.py --randomize | --only actuator_lag=0.7 [--sensors realistic]
 python tools/rule_baseline.py --options runs/full/options [--learned home_at_end=false]
                               [--gaits rotate_right,rotate_left]
@@ -17,7 +17,8 @@ KEY=VALUE`` (repeatable, the value is JSON) changes an ``Option`` field of its l
 (``home_at_end=false stop_at_home=true`` is how learned options ended before
 ``home_at_end``); ``--gaits`` puts the hand-coded gaits of those skills in their place;
 ``--cycle-stops`` lets the tilt gaits stop only at the end of a cycle, as before they stopped
-on top mid-cycle (``stop_on_top=False, home_at_end=False``).
+on top mid-cycle (``stop_on_top=False, stop_beside_top=90, home_at_end=False``);
+``--beside-top DEG`` sets their ``stop_beside_top`` alone (90: they never stop beside the top).
 
 ``--randomize`` draws a gripper from the default ``PhysicsRanges`` at every start;
 ``--only CONDITION`` instead takes one of ``dexgrip robustness``'s one-at-a-time conditions
@@ -71,7 +72,11 @@ def _options(args: argparse.Namespace) -> OptionSet:
         elif option.source == "agent":
             option = dataclasses.replace(option, **changes)
         if args.cycle_stops and option.source == "hand_coded" and option.skill in TILT_SKILLS:
-            option = dataclasses.replace(option, stop_on_top=False, home_at_end=False)
+            option = dataclasses.replace(
+                option, stop_on_top=False, stop_beside_top=90.0, home_at_end=False
+            )
+        elif args.beside_top is not None and option.skill in TILT_SKILLS:
+            option = dataclasses.replace(option, stop_beside_top=args.beside_top)
         return option
 
     return OptionSet([chosen(o) for o in options])
@@ -97,6 +102,7 @@ def main() -> None:
     parser.add_argument("--learned", action="append", default=[], help="KEY=JSON")
     parser.add_argument("--gaits", default="", help="skills whose gaits replace them")
     parser.add_argument("--cycle-stops", action="store_true", help="tilts stop at cycle ends")
+    parser.add_argument("--beside-top", type=float, default=None, help="tilts' stop_beside_top")
     parser.add_argument("--randomize", action="store_true", help="default PhysicsRanges")
     parser.add_argument("--only", default="", help="a robustness condition, NAME=END")
     parser.add_argument("--sensors", default=None, help="ideal or realistic")

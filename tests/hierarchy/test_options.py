@@ -91,13 +91,17 @@ def test_settings_and_both_observation_survive_a_round_trip(tmp_path: Path) -> N
     # the tilt gaits stop on top and step home; the other gaits do neither
     assert [o.stop_on_top for o in loaded] == [s in TILT_SKILLS for s in dexgrip.SKILLS]
     assert all(o.home_at_end for o in loaded if o.skill in TILT_SKILLS)
-    # a manifest written before home_at_end and stop_on_top existed loads with them off (as
-    # it then ran)
+    beside = [o.stop_beside_top for o in loaded]
+    assert beside == [70.0 if s in TILT_SKILLS else 90.0 for s in dexgrip.SKILLS]
+    # a manifest written before home_at_end, stop_on_top and stop_beside_top existed loads
+    # with them off (as it then ran)
     manifest = json.loads((saved / "manifest.json").read_text())
     for entry in manifest["options"]:
-        del entry["home_at_end"], entry["stop_on_top"]
+        del entry["home_at_end"], entry["stop_on_top"], entry["stop_beside_top"]
     (saved / "manifest.json").write_text(json.dumps(manifest))
-    assert not any(o.home_at_end or o.stop_on_top for o in OptionSet.load(saved))
+    old = OptionSet.load(saved)
+    assert not any(o.home_at_end or o.stop_on_top for o in old)
+    assert all(o.stop_beside_top == 90.0 for o in old)
 
 
 def _levels(**off: tuple[int, int]) -> np.ndarray:

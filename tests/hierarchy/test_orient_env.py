@@ -269,14 +269,17 @@ def test_a_tilt_gait_stops_as_soon_as_the_target_reaches_the_top(
     from dexgrip.hierarchy.rule import QuadrantRulePolicy
 
     now: dict[str, object] = {}  # the env and the state its running option started in
-    stops: list[tuple[int, bool]] = []  # a tilt's policy actions, and whether it entered the top
+    stops: list[tuple[int, str]] = []  # a tilt's policy actions, and why it stopped
     may_stop = Option.may_stop
 
-    def logged_stop(self: Option, steps: int, at_home: bool = True, to_top: bool = False) -> bool:
-        stop = may_stop(self, steps, at_home, to_top)
+    def logged_stop(
+        self: Option, steps: int, at_home: bool = True, to_top: bool = False, beside: bool = False
+    ) -> bool:
+        stop = may_stop(self, steps, at_home, to_top, beside)
         if stop and self.skill in TILT_SKILLS:
             env, before = now["env"], now["before"]
-            stops.append((steps, env._hl.on_top and not before.on_top))  # type: ignore[attr-defined]
+            entered = env._hl.on_top and not before.on_top  # type: ignore[attr-defined]
+            stops.append((steps, "top" if entered else "beside" if beside else "change"))
         return stop
 
     monkeypatch.setattr(Option, "may_stop", logged_stop)
@@ -301,13 +304,14 @@ def test_a_tilt_gait_stops_as_soon_as_the_target_reaches_the_top(
         return ends, res.low_level_actions
 
     assert all(o.stop_on_top == (o.skill in TILT_SKILLS) for o in OptionSet.hand_coded())
-    ends, stopping = run(OptionSet.hand_coded())
-    mid_cycle = [entered for steps, entered in stops if steps % 6]
+    only_on_top = OptionSet.hand_coded().with_termination(stop_beside_top=90.0)
+    ends, stopping = run(only_on_top)
+    mid_cycle = [why for steps, why in stops if steps % 6]
     assert mid_cycle, "no tilt stopped mid-cycle in 20 tasks"
-    assert all(mid_cycle)  # only a reading that entered the top stopped a tilt mid-cycle
+    assert set(mid_cycle) == {"top"}  # only a reading that entered the top stopped it so
     assert len(ends) == len(mid_cycle) and all(home or goal for home, goal in ends)
     stops.clear()
-    _, cycling = run(OptionSet.hand_coded().with_termination(stop_on_top=False))
+    _, cycling = run(only_on_top.with_termination(stop_on_top=False))
     assert stops and all(steps % 6 == 0 for steps, _ in stops)
     assert stopping.sum() < cycling.sum()  # fewer actions in all
     settings = {"quantum": 6, "min_steps": 3}
@@ -315,3 +319,61 @@ def test_a_tilt_gait_stops_as_soon_as_the_target_reaches_the_top(
     on_top = Option("rotate_x_pos", SettingsOnlyPolicy(), stop_on_top=True, **settings)
     assert not plain.may_stop(4, to_top=True) and on_top.may_stop(4, to_top=True)
     assert not on_top.may_stop(4) and not on_top.may_stop(2, to_top=True)  # min_steps holds
+
+
+def test_a_tilt_stops_where_the_target_passes_beside_the_top() -> None:
+    """``stop_beside_top``: with faster actuators (``actuator_lag`` x 0.7) a y tilt's cycle
+    can carry the target past the top band on one side; at the cycle's end it is down the far
+    side in the opposite quadrant, and the two y tilts alternate until the task's 50 actions
+    run out. Stopped mid-cycle where the target is read in an x quadrant, the x tilt takes
+    over and the task succeeds."""
+    from dexgrip.hierarchy import Option
+    from dexgrip.hierarchy.observation import HighLevelState
+    from dexgrip.hierarchy.options import BESIDE_TOP_ELEVATION, TILT_SKILLS, SettingsOnlyPolicy
+    from dexgrip.hierarchy.rule import QuadrantRulePolicy
+    from dexgrip.training.robustness import conditions
+    from dexgrip.training.truth import true_success
+
+    def state(orientation: str, elevation: float) -> HighLevelState:
+        return HighLevelState("medium", orientation, elevation, 0.0, 0.0)
+
+    x_pos = Option("rotate_x_pos", SettingsOnlyPolicy(), stop_beside_top=70.0)  # turns q1 up
+    assert x_pos.passes_beside_top(state("q2_high", 75.0))  # -x: the y tilts' quadrant
+    assert x_pos.passes_beside_top(state("q4_high", 70.0))
+    assert not x_pos.passes_beside_top(state("q3_high", 75.0))  # same axis: past the top
+    assert not x_pos.passes_beside_top(state("q2_high", 65.0))  # too far down
+    assert not x_pos.passes_beside_top(state("top_ccw", 85.0))
+    off = Option("rotate_x_pos", SettingsOnlyPolicy())
+    twist = Option("rotate_right", SettingsOnlyPolicy(), stop_beside_top=0.0)
+    assert not off.passes_beside_top(state("q2_high", 89.0))
+    assert not twist.passes_beside_top(state("q2_high", 89.0))  # tilts only
+    assert x_pos.may_stop(1, at_home=False, beside_top=True)  # mid-cycle, off the grasp
+    gait = OptionSet.hand_coded()[1]  # rotate_x_pos, a 6-action cycle
+    assert not gait.may_stop(2, beside_top=True) and gait.may_stop(3, beside_top=True)
+    with pytest.raises(ValueError, match="stop_beside_top=95"):
+        Option("rotate_x_pos", SettingsOnlyPolicy(), stop_beside_top=95)
+    with pytest.raises(TypeError, match="stop_beside_top=True"):
+        Option("rotate_x_pos", SettingsOnlyPolicy(), stop_beside_top=True)
+
+    tilts = [o.stop_beside_top for o in OptionSet.hand_coded() if o.skill in TILT_SKILLS]
+    assert tilts == [BESIDE_TOP_ELEVATION] * 4
+    lag = {c.name: c.ranges for c in conditions()}["actuator_lag=0.7"]
+
+    def actions(options: OptionSet, seed: int) -> tuple[int, bool]:
+        env = OrientEnv(options, randomize=lag, sensors="realistic")
+        obs, _ = env.reset(seed=seed)
+        policy, done, n = QuadrantRulePolicy(), False, 0
+        while not done and n < 50:
+            obs, _, done, _, _ = env.step(policy.act(obs))
+            n += 1
+        truth = bool(true_success(env))
+        env.close()
+        return n, truth
+
+    for seed in (1056, 1067):  # two starts at that range end where the y tilts alternated
+        assert actions(OptionSet.hand_coded().with_termination(stop_beside_top=90.0), seed) == (
+            50,
+            False,
+        )
+        n, truth = actions(OptionSet.hand_coded(), seed)
+        assert truth and n <= 10

@@ -85,6 +85,11 @@ class HighLevelState:
         return self.orientation.startswith("top")
 
     @property
+    def quadrant(self) -> int | None:
+        """The target's quadrant, 1-4 (None: on top)."""
+        return int(self.orientation[1]) if self.orientation.startswith("q") else None
+
+    @property
     def held(self) -> bool:
         return self.height != "down"
 

@@ -13,6 +13,12 @@ termination rule. An option ends, whichever comes first:
   cycle turns the ball further than the top band is wide, so at the end of a cycle the
   target is often past the top again (the hand-coded tilts stop so, and then step home;
   ``docs/skills.md``);
+- with ``stop_beside_top`` (a tilt, with ``until_state_change``), when the target, at least
+  that many degrees above the horizontal, moves into a quadrant that the tilts about the other
+  axis turn up, not before ``min_steps`` and half a ``quantum`` but mid-cycle too: the target
+  is passing beside the top instead of over it, and finishing the cycle would carry it down
+  the far side, where the same axis's other tilt turns it back along the same path (the
+  hand-coded tilts stop so);
 - when the task's goal is reached.
 
 Those counts are the policy's own actions: the pauses the task makes while the ball settles
@@ -66,6 +72,7 @@ from dexgrip.envs.actions import N_ACTIONS
 from dexgrip.envs.levels import N_LEVELS
 from dexgrip.envs.observations import OPTION_VIEWS, agent_observation, agent_observation_space
 from dexgrip.envs.scripted import HandCodedSkill
+from dexgrip.hierarchy.observation import HighLevelState
 
 MANIFEST = "manifest.json"
 INITIATION_SETS = ("down", "held", "top", "any")
@@ -78,8 +85,13 @@ TWIST_INITIATION_SETS = ("top", "held", "any")
 MAX_OPTION_STEPS = 1000
 _INT_SETTINGS = ("max_steps", "min_steps", "quantum")
 _BOOL_SETTINGS = ("until_state_change", "stop_at_home", "home_at_end", "stop_on_top")
-#: The x/y tilts, whose gaits stop on top mid-cycle (``stop_on_top``) and then step home.
+#: The x/y tilts, whose gaits stop on top mid-cycle (``stop_on_top``) and then step home;
+#: tilt ``TILT_SKILLS[q - 1]`` turns quadrant ``q`` up (``hierarchy.observation``).
 TILT_SKILLS = ("rotate_x_pos", "rotate_y_pos", "rotate_x_neg", "rotate_y_neg")
+#: ``stop_beside_top`` of the hand-coded tilts, deg of target elevation. A tilt's cycle turns
+#: the ball about 40 deg; from 70 deg up, a target whose path misses the top band is read in a
+#: quadrant of the other axis on its way past (``docs/skills.md``).
+BESIDE_TOP_ELEVATION = 70.0
 MANIFEST_FORMAT = "dexgrip.optionset"
 MANIFEST_VERSION = 1
 
@@ -147,6 +159,12 @@ class Option:
         stop_on_top: a state change that brings the target on top ends the option at once,
             not before ``min_steps`` but whatever ``quantum`` and ``stop_at_home`` say (with
             ``home_at_end`` it then steps home; without, it hands over mid-cycle).
+        stop_beside_top: target elevation, deg, from which a state change into a quadrant
+            that the tilts about the other axis turn up ends a tilt at once, as
+            ``stop_on_top`` does, once half a ``quantum`` has run (90: never; other skills
+            ignore it). A cycle's first actions regrip and wobble the ball by a few degrees:
+            a target near a quadrant's diagonal crosses it on them, and a stop there would
+            hand the same state back.
         observation: what the policy sees: ``"measured"`` (12 measured levels, the paper's
             state) or ``"both"`` (measured then commanded levels, 24 values).
         source: ``"agent"`` (a saved agent) or ``"hand_coded"``.
@@ -162,6 +180,7 @@ class Option:
     stop_at_home: bool = False
     home_at_end: bool = False
     stop_on_top: bool = False
+    stop_beside_top: float = 90.0
     observation: str = "measured"
     source: str = "agent"
 
@@ -180,6 +199,17 @@ class Option:
             if not isinstance(value, bool | np.bool_):
                 raise TypeError(f"option {self.skill}: {name}={value!r} must be true or false")
             object.__setattr__(self, name, bool(value))
+        beside = self.stop_beside_top
+        if not isinstance(beside, numbers.Real) or isinstance(beside, bool | np.bool_):
+            raise TypeError(
+                f"option {self.skill}: stop_beside_top={beside!r} must be an elevation in degrees"
+            )
+        if not 0.0 <= beside <= 90.0:
+            raise ValueError(
+                f"option {self.skill}: stop_beside_top={beside!r} must be in [0, 90] degrees "
+                "(90: never)"
+            )
+        object.__setattr__(self, "stop_beside_top", float(beside))
         if self.max_steps > MAX_OPTION_STEPS:
             raise ValueError(
                 f"option {self.skill}: max_steps={self.max_steps} is more than "
@@ -229,15 +259,29 @@ class Option:
             out["gait"] = _gait_record(self.policy)
         return out
 
-    def may_stop(self, steps: int, at_home: bool = True, to_top: bool = False) -> bool:
+    def may_stop(
+        self, steps: int, at_home: bool = True, to_top: bool = False, beside_top: bool = False
+    ) -> bool:
         """Whether a high-level state change may end the option after ``steps`` steps
         (``at_home``: the commanded levels are the grasp levels; ``to_top``: the change
-        brought the target on top)."""
+        brought the target on top; ``beside_top``: :meth:`passes_beside_top` of the new
+        state)."""
         if not (self.until_state_change and steps >= self.min_steps):
             return False
         if to_top and self.stop_on_top:
             return True
+        if beside_top and steps >= self.quantum // 2:  # not on a cycle's first wobbles
+            return True
         return steps % self.quantum == 0 and (at_home or not self.stop_at_home)
+
+    def passes_beside_top(self, state: HighLevelState) -> bool:
+        """Whether this option is a tilt and ``state`` has the target at least
+        ``stop_beside_top`` deg up in a quadrant that the tilts about the other axis turn up."""
+        if self.skill not in TILT_SKILLS or state.quadrant is None:
+            return False
+        own = TILT_SKILLS.index(self.skill) + 1  # the quadrant this tilt turns up
+        other_axis = (state.quadrant - own) % 2 == 1
+        return other_axis and state.elevation >= self.stop_beside_top
 
     def policy_observation(self, obs: np.ndarray, levels: np.ndarray) -> np.ndarray:
         """What the frozen policy is fed: measured levels, or measured + commanded."""
@@ -338,9 +382,9 @@ def hand_coded_option(skill: str, **overrides: Any) -> Option:
     tilt's start cycle) finishes the prefix (``min_steps``); a cyclic gait stops only at the end
     of a cycle (``quantum`` = cycle length; a prefix must be a whole number of cycles long), so
     the fingers are back at the grasp levels between options, but a tilt stops as soon as the
-    target reaches the top and then steps home (``stop_on_top``, ``home_at_end``; the
-    homing also brings back to the grasp levels a tilt started off them by the option
-    before);
+    target reaches the top, or passes beside it (``BESIDE_TOP_ELEVATION``), and then steps
+    home (``stop_on_top``, ``stop_beside_top``, ``home_at_end``; the homing also brings back
+    to the grasp levels a tilt started off them by the option before);
     ``max_steps`` is the largest multiple of the cycle not above 40 (at least the prefix).
     ``overrides``: :class:`Option` fields, or ``twist_initiation`` (:func:`option_overrides`).
     """
@@ -359,6 +403,7 @@ def hand_coded_option(skill: str, **overrides: Any) -> Option:
         "quantum": cycle,
         "max_steps": max(prefix, 40 // cycle * cycle),
         "stop_on_top": skill in TILT_SKILLS,
+        "stop_beside_top": BESIDE_TOP_ELEVATION if skill in TILT_SKILLS else 90.0,
         "home_at_end": skill in TILT_SKILLS,
     }
     kwargs.update(overrides)
@@ -455,8 +500,9 @@ class OptionSet(Sequence[Option]):
         for entry in entries:
             skill = entry["skill"]
             term = {k: entry[k] for k in _TERMINATION_KEYS if k in entry}
-            for key in ("home_at_end", "stop_on_top"):  # saved before they existed: off
-                term.setdefault(key, False)
+            for key, off in (("home_at_end", False), ("stop_on_top", False)):
+                term.setdefault(key, off)  # saved before they existed: off, as they ran
+            term.setdefault("stop_beside_top", 90.0)
             source = entry.get("source", "agent")
             if source not in ("agent", "hand_coded"):
                 raise OptionSetError(

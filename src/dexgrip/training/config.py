@@ -140,6 +140,8 @@ class OptionOverrides(_Overrides):
         stop_at_home: stop when the fingers are back at the grasp levels.
         home_at_end: step the fingers back to the grasp levels before handing over.
         stop_on_top: stop as soon as the target reaches the top, mid-cycle too.
+        stop_beside_top: a tilt stops mid-cycle too when, this many degrees up, the target
+            moves into a quadrant of the other tilt axis (90: never).
         twist_initiation: the initiation set of the z twists (top, held or any; lift and
             the tilts keep theirs).
     """
@@ -151,6 +153,7 @@ class OptionOverrides(_Overrides):
     stop_at_home: bool | None = None
     home_at_end: bool | None = None
     stop_on_top: bool | None = None
+    stop_beside_top: float | None = None
     twist_initiation: str | None = None
 
     def __post_init__(self) -> None:
