@@ -18,7 +18,8 @@ KEY=VALUE`` (repeatable, the value is JSON) changes an ``Option`` field of its l
 ``home_at_end``); ``--gaits`` puts the hand-coded gaits of those skills in their place;
 ``--cycle-stops`` lets the tilt gaits stop only at the end of a cycle, as before they stopped
 on top mid-cycle (``stop_on_top=False, stop_beside_top=90, home_at_end=False``);
-``--beside-top DEG`` sets their ``stop_beside_top`` alone (90: they never stop beside the top).
+``--beside-top DEG`` sets the tilt gaits' ``stop_beside_top`` alone (90: they never stop
+beside the top).
 
 ``--randomize`` draws a gripper from the default ``PhysicsRanges`` at every start;
 ``--only CONDITION`` instead takes one of ``dexgrip robustness``'s one-at-a-time conditions
@@ -75,7 +76,7 @@ def _options(args: argparse.Namespace) -> OptionSet:
             option = dataclasses.replace(
                 option, stop_on_top=False, stop_beside_top=90.0, home_at_end=False
             )
-        elif args.beside_top is not None and option.skill in TILT_SKILLS:
+        elif args.beside_top is not None and option.source == "hand_coded":
             option = dataclasses.replace(option, stop_beside_top=args.beside_top)
         return option
 
@@ -107,6 +108,8 @@ def main() -> None:
     parser.add_argument("--only", default="", help="a robustness condition, NAME=END")
     parser.add_argument("--sensors", default=None, help="ideal or realistic")
     args = parser.parse_args()
+    if args.cycle_stops and args.beside_top is not None:
+        parser.error("--cycle-stops sets --beside-top 90 itself; give one of them")
     ranges = _ranges(args)
     env = OrientEnv(
         _options(args),

@@ -80,6 +80,7 @@ def test_settings_and_both_observation_survive_a_round_trip(tmp_path: Path) -> N
         SKILL_BOTH_OBSERVATION_SPACE, SKILL_ACTION_SPACE, alpha=0.1, gamma=0.9, epsilon=0.1
     )
     options = [hand_coded_option(s, quantum=2, max_steps=20) for s in dexgrip.SKILLS]
+    options[2] = hand_coded_option("rotate_y_pos", stop_beside_top=75.5)
     options[5] = Option(
         "rotate_right", agent, observation="both", stop_at_home=True, quantum=2, home_at_end=True
     )
@@ -92,7 +93,7 @@ def test_settings_and_both_observation_survive_a_round_trip(tmp_path: Path) -> N
     assert [o.stop_on_top for o in loaded] == [s in TILT_SKILLS for s in dexgrip.SKILLS]
     assert all(o.home_at_end for o in loaded if o.skill in TILT_SKILLS)
     beside = [o.stop_beside_top for o in loaded]
-    assert beside == [70.0 if s in TILT_SKILLS else 90.0 for s in dexgrip.SKILLS]
+    assert beside == [90.0, 70.0, 75.5, 70.0, 70.0, 90.0, 90.0, 90.0]
     # a manifest written before home_at_end, stop_on_top and stop_beside_top existed loads
     # with them off (as it then ran)
     manifest = json.loads((saved / "manifest.json").read_text())

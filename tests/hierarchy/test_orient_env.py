@@ -273,13 +273,18 @@ def test_a_tilt_gait_stops_as_soon_as_the_target_reaches_the_top(
     may_stop = Option.may_stop
 
     def logged_stop(
-        self: Option, steps: int, at_home: bool = True, to_top: bool = False, beside: bool = False
+        self: Option,
+        steps: int,
+        *,
+        at_home: bool = True,
+        to_top: bool = False,
+        beside_top: bool = False,
     ) -> bool:
-        stop = may_stop(self, steps, at_home, to_top, beside)
+        stop = may_stop(self, steps, at_home=at_home, to_top=to_top, beside_top=beside_top)
         if stop and self.skill in TILT_SKILLS:
             env, before = now["env"], now["before"]
             entered = env._hl.on_top and not before.on_top  # type: ignore[attr-defined]
-            stops.append((steps, "top" if entered else "beside" if beside else "change"))
+            stops.append((steps, "top" if entered else "beside" if beside_top else "change"))
         return stop
 
     monkeypatch.setattr(Option, "may_stop", logged_stop)
@@ -311,7 +316,13 @@ def test_a_tilt_gait_stops_as_soon_as_the_target_reaches_the_top(
     assert set(mid_cycle) == {"top"}  # only a reading that entered the top stopped it so
     assert len(ends) == len(mid_cycle) and all(home or goal for home, goal in ends)
     stops.clear()
-    _, cycling = run(only_on_top.with_termination(stop_on_top=False))
+    ends, _ = run(OptionSet.hand_coded())  # the default gaits: on top or beside it
+    mid_cycle = [(steps, why) for steps, why in stops if steps % 6]
+    assert {why for _, why in mid_cycle} == {"top", "beside"}
+    assert all(steps >= 3 for steps, why in mid_cycle if why == "beside")  # half a cycle
+    assert len(ends) == len(mid_cycle) and all(home or goal for home, goal in ends)
+    stops.clear()
+    _, cycling = run(only_on_top.with_termination(stop_on_top=False))  # cycle ends only
     assert stops and all(steps % 6 == 0 for steps, _ in stops)
     assert stopping.sum() < cycling.sum()  # fewer actions in all
     settings = {"quantum": 6, "min_steps": 3}
@@ -337,10 +348,17 @@ def test_a_tilt_stops_where_the_target_passes_beside_the_top() -> None:
     def state(orientation: str, elevation: float) -> HighLevelState:
         return HighLevelState("medium", orientation, elevation, 0.0, 0.0)
 
+    assert state("q3_high", 75.0).quadrant == 3 and state("top_cw", 85.0).quadrant is None
     x_pos = Option("rotate_x_pos", SettingsOnlyPolicy(), stop_beside_top=70.0)  # turns q1 up
     assert x_pos.passes_beside_top(state("q2_high", 75.0))  # -x: the y tilts' quadrant
     assert x_pos.passes_beside_top(state("q4_high", 70.0))
+    assert not x_pos.passes_beside_top(state("q1_high", 75.0))  # its own quadrant
     assert not x_pos.passes_beside_top(state("q3_high", 75.0))  # same axis: past the top
+    y_neg = Option("rotate_y_neg", SettingsOnlyPolicy(), stop_beside_top=70.0)  # turns q4 up
+    assert y_neg.passes_beside_top(state("q1_high", 80.0)) and y_neg.passes_beside_top(
+        state("q3_high", 80.0)
+    )
+    assert not y_neg.passes_beside_top(state("q2_high", 80.0))
     assert not x_pos.passes_beside_top(state("q2_high", 65.0))  # too far down
     assert not x_pos.passes_beside_top(state("top_ccw", 85.0))
     off = Option("rotate_x_pos", SettingsOnlyPolicy())
@@ -350,6 +368,7 @@ def test_a_tilt_stops_where_the_target_passes_beside_the_top() -> None:
     assert x_pos.may_stop(1, at_home=False, beside_top=True)  # mid-cycle, off the grasp
     gait = OptionSet.hand_coded()[1]  # rotate_x_pos, a 6-action cycle
     assert not gait.may_stop(2, beside_top=True) and gait.may_stop(3, beside_top=True)
+    assert gait.may_stop(7, beside_top=True) and not gait.may_stop(7)  # the wait is once
     with pytest.raises(ValueError, match="stop_beside_top=95"):
         Option("rotate_x_pos", SettingsOnlyPolicy(), stop_beside_top=95)
     with pytest.raises(TypeError, match="stop_beside_top=True"):

@@ -28,6 +28,7 @@ from dexgrip.training.config import (
         (lambda: PipelineConfig(skills="learnt"), "run.skills = 'learnt'"),
         (lambda: replace(PipelineConfig(), qualify_episodes=-1), "run.qualify_episodes"),
         (lambda: OptionOverrides(max_steps="many"), "option.max_steps = 'many'"),
+        (lambda: OptionOverrides(stop_beside_top=True), "option.stop_beside_top = True"),
         (lambda: SkillOverrides({"alpah": 0.1}), "unknown key 'skill.alpah'"),
         (lambda: RandomizeSettings(episodes=-1), "randomize.episodes = -1: must be >= 0"),
         (lambda: RandomizeSettings(sensors="noisy"), "randomize.sensors = 'noisy'"),
@@ -46,6 +47,16 @@ def test_sections_read_as_the_keys_that_are_set() -> None:
     cfg = PipelineConfig(skill={"episodes": 3}, option={"quantum": 2})  # plain mappings too
     assert isinstance(cfg.skill, SkillOverrides) and cfg.skill == {"episodes": 3}
     assert isinstance(cfg.option, OptionOverrides) and cfg.option == {"quantum": 2}
+
+
+def test_an_option_key_reaches_the_gaits_it_applies_to() -> None:
+    resolved = resolve({"option": {"stop_beside_top": 60}}).to_dict()["resolved_options"]
+    assert resolved["rotate_y_pos"]["hand_coded"]["stop_beside_top"] == 60.0  # a TOML int
+    assert resolved["rotate_y_pos"]["learned"]["stop_beside_top"] == 60.0
+    assert (
+        resolve({}).to_dict()["resolved_options"]["rotate_y_pos"]["hand_coded"]["stop_beside_top"]
+        == 70.0
+    )
 
 
 def test_the_quick_preset_is_a_config_and_its_layer_the_changed_keys() -> None:

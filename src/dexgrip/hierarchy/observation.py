@@ -170,12 +170,8 @@ class HighLevelObserver:
                 orientation = "top_ccw" if heading_error > 0 else "top_cw"
         else:
             quadrant = _quadrant(azimuth)
-            if (
-                self.quadrant_margin > 0
-                and previous is not None
-                and previous.orientation.startswith("q")
-            ):
-                before = int(previous.orientation[1])
+            if self.quadrant_margin > 0 and previous is not None and previous.quadrant is not None:
+                before = previous.quadrant
                 centre = 90.0 * (before % 4)  # the azimuth quadrant ``before`` faces
                 if abs(_wrap(azimuth - centre)) < 45.0 + self.quadrant_margin:
                     quadrant = before

@@ -13,12 +13,12 @@ termination rule. An option ends, whichever comes first:
   cycle turns the ball further than the top band is wide, so at the end of a cycle the
   target is often past the top again (the hand-coded tilts stop so, and then step home;
   ``docs/skills.md``);
-- with ``stop_beside_top`` (a tilt, with ``until_state_change``), when the target, at least
-  that many degrees above the horizontal, moves into a quadrant that the tilts about the other
-  axis turn up, not before ``min_steps`` and half a ``quantum`` but mid-cycle too: the target
-  is passing beside the top instead of over it, and finishing the cycle would carry it down
-  the far side, where the same axis's other tilt turns it back along the same path (the
-  hand-coded tilts stop so);
+- with ``stop_beside_top`` (a tilt, with ``until_state_change``), at a state change that
+  leaves the target, at least that many degrees up, in a quadrant that the tilts about the
+  other axis turn up; not before ``min_steps`` and half a ``quantum``, but mid-cycle too.
+  The target is then passing beside the top instead of over it. Finishing the cycle would
+  carry it down the far side, where the same axis's other tilt turns it back along the same
+  path (the hand-coded tilts stop so);
 - when the task's goal is reached.
 
 Those counts are the policy's own actions: the pauses the task makes while the ball settles
@@ -29,7 +29,7 @@ With ``home_at_end`` an option that ends (but for a drop or the goal) with the b
 its commanded levels off the grasp levels first steps them back (:func:`homing_action`), so
 the next option starts where skills start; learned options do this by default
 (:func:`learned_defaults`; not ``lower``), and the tilt gaits, which may stop mid-cycle on
-top; the other gaits end their closed cycles at the grasp levels anyway.
+top or beside it; the other gaits end their closed cycles at the grasp levels anyway.
 
 Each option also has an *initiation set* (Sutton, Precup & Singh 1999): ``lift`` can start
 only while the ball is down, the z twists (``rotate_right``, ``rotate_left``) only while it is
@@ -85,13 +85,20 @@ TWIST_INITIATION_SETS = ("top", "held", "any")
 MAX_OPTION_STEPS = 1000
 _INT_SETTINGS = ("max_steps", "min_steps", "quantum")
 _BOOL_SETTINGS = ("until_state_change", "stop_at_home", "home_at_end", "stop_on_top")
-#: The x/y tilts, whose gaits stop on top mid-cycle (``stop_on_top``) and then step home;
-#: tilt ``TILT_SKILLS[q - 1]`` turns quadrant ``q`` up (``hierarchy.observation``).
+#: The x/y tilts, whose gaits stop mid-cycle on top or beside it (``stop_on_top``,
+#: ``stop_beside_top``) and then step home; ``SKILLS[q]`` turns quadrant ``q`` up
+#: (``hierarchy.observation``).
 TILT_SKILLS = ("rotate_x_pos", "rotate_y_pos", "rotate_x_neg", "rotate_y_neg")
 #: ``stop_beside_top`` of the hand-coded tilts, deg of target elevation. A tilt's cycle turns
 #: the ball about 40 deg; from 70 deg up, a target whose path misses the top band is read in a
 #: quadrant of the other axis on its way past (``docs/skills.md``).
 BESIDE_TOP_ELEVATION = 70.0
+#: Settings a manifest saved before they existed lacks, and the value that means "off".
+OFF_IN_OLD_MANIFESTS: dict[str, Any] = {
+    "home_at_end": False,
+    "stop_on_top": False,
+    "stop_beside_top": 90.0,
+}
 MANIFEST_FORMAT = "dexgrip.optionset"
 MANIFEST_VERSION = 1
 
@@ -141,7 +148,7 @@ class Option:
         min_steps: actions of the policy before a high-level state change may end it.
         until_state_change: end when the high-level state changes.
         quantum: the option may only end on a state change after a multiple of this many of
-            its policy's actions (but see ``stop_on_top``);
+            its policy's actions (but see ``stop_on_top`` and ``stop_beside_top``);
             if the ball drops mid-cycle the gait still finishes its cycle (in the air), so the
             fingers are back at their cycle's levels for the next option.
         initiation: where the option can start: ``"down"`` (ball on the seat), ``"held"``,
@@ -159,12 +166,12 @@ class Option:
         stop_on_top: a state change that brings the target on top ends the option at once,
             not before ``min_steps`` but whatever ``quantum`` and ``stop_at_home`` say (with
             ``home_at_end`` it then steps home; without, it hands over mid-cycle).
-        stop_beside_top: target elevation, deg, from which a state change into a quadrant
-            that the tilts about the other axis turn up ends a tilt at once, as
-            ``stop_on_top`` does, once half a ``quantum`` has run (90: never; other skills
-            ignore it). A cycle's first actions regrip and wobble the ball by a few degrees:
-            a target near a quadrant's diagonal crosses it on them, and a stop there would
-            hand the same state back.
+        stop_beside_top: target elevation, deg, from which a state change that leaves the
+            target in a quadrant that the tilts about the other axis turn up ends a tilt at
+            once, as ``stop_on_top`` does, but not in its first half ``quantum`` (90: never;
+            other skills ignore it). The first actions of a tilt regrip and wobble the ball
+            by a few degrees: a target near a quadrant's diagonal crosses it on them, and a
+            stop there would hand the same state back.
         observation: what the policy sees: ``"measured"`` (12 measured levels, the paper's
             state) or ``"both"`` (measured then commanded levels, 24 values).
         source: ``"agent"`` (a saved agent) or ``"hand_coded"``.
@@ -260,7 +267,7 @@ class Option:
         return out
 
     def may_stop(
-        self, steps: int, at_home: bool = True, to_top: bool = False, beside_top: bool = False
+        self, steps: int, *, at_home: bool = True, to_top: bool = False, beside_top: bool = False
     ) -> bool:
         """Whether a high-level state change may end the option after ``steps`` steps
         (``at_home``: the commanded levels are the grasp levels; ``to_top``: the change
@@ -270,7 +277,7 @@ class Option:
             return False
         if to_top and self.stop_on_top:
             return True
-        if beside_top and steps >= self.quantum // 2:  # not on a cycle's first wobbles
+        if beside_top and steps >= self.quantum // 2:  # not on the option's first wobbles
             return True
         return steps % self.quantum == 0 and (at_home or not self.stop_at_home)
 
@@ -279,7 +286,7 @@ class Option:
         ``stop_beside_top`` deg up in a quadrant that the tilts about the other axis turn up."""
         if self.skill not in TILT_SKILLS or state.quadrant is None:
             return False
-        own = TILT_SKILLS.index(self.skill) + 1  # the quadrant this tilt turns up
+        own = SKILLS.index(self.skill)  # the quadrant this tilt turns up
         other_axis = (state.quadrant - own) % 2 == 1
         return other_axis and state.elevation >= self.stop_beside_top
 
@@ -500,9 +507,8 @@ class OptionSet(Sequence[Option]):
         for entry in entries:
             skill = entry["skill"]
             term = {k: entry[k] for k in _TERMINATION_KEYS if k in entry}
-            for key, off in (("home_at_end", False), ("stop_on_top", False)):
-                term.setdefault(key, off)  # saved before they existed: off, as they ran
-            term.setdefault("stop_beside_top", 90.0)
+            for key, off in OFF_IN_OLD_MANIFESTS.items():
+                term.setdefault(key, off)  # saved before the key existed: off, as it ran
             source = entry.get("source", "agent")
             if source not in ("agent", "hand_coded"):
                 raise OptionSetError(

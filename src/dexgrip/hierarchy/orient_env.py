@@ -337,8 +337,9 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
             if acted >= option.max_steps:
                 break
             to_top = hl.on_top and not before.on_top
-            beside_top = option.passes_beside_top(hl)
-            if hl.index != before.index and option.may_stop(acted, at_home, to_top, beside_top):
+            if hl.index != before.index and option.may_stop(
+                acted, at_home=at_home, to_top=to_top, beside_top=option.passes_beside_top(hl)
+            ):
                 break
         if option.home_at_end and hl.held and not (ended or at_home or self._done(hl, info)):
             for _ in range(N_ACTORS * (N_LEVELS - 1)):  # each homing step is >= 1 level closer

@@ -136,7 +136,7 @@ class OptionOverrides(_Overrides):
         min_steps: fewest low-level actions before the option may stop.
         until_state_change: stop at a high-level state change.
         quantum: the option stops only after a whole number of these actions (but see
-            stop_on_top).
+            stop_on_top and stop_beside_top).
         stop_at_home: stop when the fingers are back at the grasp levels.
         home_at_end: step the fingers back to the grasp levels before handing over.
         stop_on_top: stop as soon as the target reaches the top, mid-cycle too.

@@ -44,7 +44,7 @@ class HierarchyHandOver:
     the rule policy with :data:`TASK_EXPLORE` random choices (as in
     :mod:`dexgrip.training.qualify`) for the lift and ``0..task_options`` further options.
     The options and the high-level state are the defaults (gaits with their standard
-    termination, the tilts stopping on top; 5 deg margins), whatever ``[option]`` says.
+    termination, the tilts stopping on top or beside it; 5 deg margins), whatever ``[option]`` says.
     Called as ``hand_over(rng)``: True if the ball is held and the task not yet done, so the
     skill may continue from there.
     """
