@@ -67,12 +67,12 @@ def test_exploring_rule_policy_rejects_a_bad_rate() -> None:
 
 
 class WaitingGait:
-    """A 'learned' twist that holds still for two gait cycles before it plays the gait: slower,
-    as safe."""
+    """A 'learned' skill that holds still for 12 actions (two cycles of a 6-action gait) before
+    it plays the gait: slower, as safe."""
 
     def __init__(self, skill: str) -> None:
         self.gait = HandCodedSkill(skill)
-        self.wait = 2 * len(self.gait.script.cycle)
+        self.wait = 12
         self.steps = 0
 
     def reset(self) -> None:
@@ -85,9 +85,10 @@ class WaitingGait:
 
 
 def test_a_slower_skill_is_replaced_by_its_gait() -> None:
+    """A lift that waits 12 actions first: every task runs it, so the paired tasks show it."""
     options = [hand_coded_option(s) for s in dexgrip.SKILLS]
-    i = dexgrip.SKILLS.index("rotate_right")
-    options[i] = Option("rotate_right", WaitingGait("rotate_right"), quantum=6, max_steps=48)
+    i = dexgrip.SKILLS.index("lift")
+    options[i] = Option("lift", WaitingGait("lift"), min_steps=20, max_steps=40)
     chosen, report = qualify_options(OptionSet(options), episodes=16, confirm_episodes=0, seed=5)
     ((stage,),) = [r.stages for r in report]
     assert stage.low_level_difference > 0 and stage.learned_low_level > stage.hand_low_level
