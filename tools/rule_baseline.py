@@ -110,6 +110,8 @@ def main() -> None:
     args = parser.parse_args()
     if args.cycle_stops and args.beside_top is not None:
         parser.error("--cycle-stops sets --beside-top 90 itself; give one of them")
+    if args.beside_top is not None and not 0.0 <= args.beside_top <= 90.0:
+        parser.error(f"--beside-top {args.beside_top:g}: give an elevation in [0, 90] deg")
     ranges = _ranges(args)
     env = OrientEnv(
         _options(args),

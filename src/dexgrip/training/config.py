@@ -140,8 +140,8 @@ class OptionOverrides(_Overrides):
         stop_at_home: stop when the fingers are back at the grasp levels.
         home_at_end: step the fingers back to the grasp levels before handing over.
         stop_on_top: stop as soon as the target reaches the top, mid-cycle too.
-        stop_beside_top: a tilt stops mid-cycle too when, this many degrees up, the target
-            moves into a quadrant of the other tilt axis (90: never).
+        stop_beside_top: a tilt stops mid-cycle too at a state change that leaves the
+            target, this many degrees up, in a quadrant of the other tilt axis (90: never).
         twist_initiation: the initiation set of the z twists (top, held or any; lift and
             the tilts keep theirs).
     """
