@@ -29,6 +29,7 @@ from dexgrip.agents import (
 from dexgrip.training import train
 
 ALL = (QLearning, Sarsa, QLambda, SarsaLambda)
+VISIT_ARRAYS = ("visit_states", "visit_actions", "visit_counts")
 
 
 def trained(cls: type, env: gym.Env, episodes: int = 40, **extra: Any) -> Any:
@@ -111,7 +112,7 @@ def saved(tmp_path: Path) -> Path:
 
 def test_file_layout_has_metadata_and_no_pickles(saved: Path) -> None:
     with np.load(saved, allow_pickle=False) as data:
-        assert set(data.files) == {"__metadata__", "states", "q"}
+        assert set(data.files) == {"__metadata__", "states", "q", *VISIT_ARRAYS}
         meta = json.loads(data["__metadata__"].tobytes())
     assert meta["format"] == "dexgrip.agent"
     assert meta["format_version"] == persistence.FORMAT_VERSION
@@ -299,3 +300,42 @@ def test_load_agent_in_a_fresh_process(saved: Path) -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "QLambda"
+
+
+@pytest.mark.parametrize("table", ["sparse", "dense"])
+@pytest.mark.parametrize("cls", ALL)
+def test_visit_counts_are_the_steps_taken_and_survive_a_round_trip(
+    cls: type, table: str, tmp_path: Path
+) -> None:
+    env = gym.make("FrozenLake-v1")
+    agent = trained(cls, env, table=table)
+    counts = np.stack([agent.visits(s) for s in range(16)])
+    assert counts.dtype == np.int64 and counts.min() >= 0
+    assert counts.sum() == agent.total_steps  # one visit per learning step, no more
+    terminal = [5, 7, 11, 12, 15]  # holes and goal: no action is ever taken there
+    assert counts[terminal].sum() == 0
+    loaded = cls.load(
+        agent.save(tmp_path / "agent.npz"),
+        observation_space=env.observation_space,
+        action_space=env.action_space,
+    )
+    np.testing.assert_array_equal(np.stack([loaded.visits(s) for s in range(16)]), counts)
+
+
+def test_a_file_saved_before_visit_counts_loads_with_none(saved: Path, tmp_path: Path) -> None:
+    arrays, meta = persistence.read_agent_file(saved)
+    old = persistence.write_agent_file(
+        tmp_path / "old.npz", {k: arrays[k] for k in ("states", "q")}, meta
+    )
+    env = gym.make("FrozenLake-v1")
+    agent = load_agent(old, observation_space=env.observation_space)
+    assert agent.visit_table.n_rows == 0 and agent.visits(0).sum() == 0
+    assert agent.q_values(0).shape == (4,)
+
+
+def test_visit_counts_below_one_are_refused(saved: Path, tmp_path: Path) -> None:
+    arrays, meta = persistence.read_agent_file(saved)
+    arrays["visit_counts"] = -arrays["visit_counts"]
+    bad = persistence.write_agent_file(tmp_path / "bad.npz", arrays, meta)
+    with pytest.raises(AgentFileError, match=">= 1"):
+        load_agent(bad)

@@ -16,6 +16,11 @@ Order of work in one ``step(r, s', terminated, truncated)`` (current pair ``(s, 
 On termination the target is ``r``; on truncation it bootstraps from ``s'``. Traces are
 cleared at the end of every episode, truncated ones included.
 
+Every agent also counts how often it took each action in each state (:meth:`TabularAgent.visits`,
+a second table of the same kind): online steps, and demonstration transitions once each
+(:meth:`TabularAgent.count_visit`). The counts change no action; they tell a frozen policy where
+its values rest on data (``dexgrip.hierarchy.conservative``).
+
 Eligibility traces are sparse: arrays of ``(row, action, e)`` entries. A visited pair gets
 ``e <- e + 1`` (accumulating), ``e <- 1`` (replacing) or ``e <- (1 - alpha) e + 1`` (dutch,
 the tabular form of true-online/dutch traces, without the true-online value correction).
@@ -204,6 +209,7 @@ class TabularAgent(BaseAgent):
         self.q_init = float(q_init)
         self.table_kind = table
         self.table = make_table(table, self.indexer.n_states, self.n_actions, self.q_init)
+        self.visit_table = make_table(table, self.indexer.n_states, self.n_actions, 0.0)
         self._s = -1
         self._a = -1
 
@@ -215,14 +221,28 @@ class TabularAgent(BaseAgent):
         """Copy of ``Q(obs, .)`` (``q_init`` everywhere for a never-updated state)."""
         return self.table.values(self.table.find(self.indexer(obs))).copy()
 
+    def visits(self, obs: Any) -> np.ndarray:
+        """How often each action was taken in ``obs`` while learning (int64, zeros for a state
+        never visited): online steps and demonstration transitions."""
+        return self.visit_table.values(self.visit_table.find(self.indexer(obs))).astype(np.int64)
+
+    def count_visit(self, state: int, action: int) -> None:
+        """Count one visit of ``(state, action)`` (``state``: an :attr:`indexer` index)."""
+        self.visit_table.add_one(self.visit_table.row(state), action, 1.0)
+
     def act(self, obs: Any, greedy: bool = False) -> int:
         q = self.table.values(self.table.find(self.indexer(obs)))
         if greedy:
             return greedy_action(q, self.rng)
         return epsilon_greedy(q, self.epsilon, self.rng)
 
+    def step(self, reward: float, next_obs: Any, terminated: bool, truncated: bool) -> int | None:
+        if self._s >= 0:  # the pair whose outcome this step reports
+            self.count_visit(self._s, self._a)
+        return super().step(reward, next_obs, terminated, truncated)
+
     def memory_bytes(self) -> int:
-        return self.table.memory_bytes()
+        return self.table.memory_bytes() + self.visit_table.memory_bytes()
 
     def q_learning_backup(
         self,
@@ -266,14 +286,45 @@ class TabularAgent(BaseAgent):
         self._s = self._a = -1
 
     def _arrays(self) -> dict[str, np.ndarray]:
-        return {"states": self.table.states(), "q": self.table.to_array()}
+        counts = self.visit_table.to_array()
+        rows, actions = np.nonzero(counts)  # few actions per state: stored as pairs
+        return {
+            "states": self.table.states(),
+            "q": self.table.to_array(),
+            "visit_states": self.visit_table.states()[rows],
+            "visit_actions": actions.astype(np.int32),
+            "visit_counts": counts[rows, actions].astype(np.int32),
+        }
 
     def _load_arrays(self, arrays: dict[str, np.ndarray]) -> None:
-        if set(arrays) != {"states", "q"}:
-            raise ValueError(f"expected arrays 'states' and 'q', got {sorted(arrays)}")
+        visit_keys = {"visit_states", "visit_actions", "visit_counts"}
+        if set(arrays) not in ({"states", "q"}, {"states", "q", *visit_keys}):
+            raise ValueError(
+                "expected arrays 'states' and 'q' (and 'visit_states', 'visit_actions', "
+                f"'visit_counts'), got {sorted(arrays)}"
+            )
         if arrays["q"].dtype != np.float32 or arrays["states"].dtype != np.int64:
             raise ValueError("expected int64 'states' and float32 'q'")
         self.table.load(arrays["states"], arrays["q"])
+        if "visit_counts" in arrays:  # files saved before agents counted visits have none
+            self._load_visits(
+                arrays["visit_states"], arrays["visit_actions"], arrays["visit_counts"]
+            )
+
+    def _load_visits(self, states: np.ndarray, actions: np.ndarray, counts: np.ndarray) -> None:
+        """Rebuild the visit table from ``(state, action, count)`` triples."""
+        if states.dtype != np.int64 or actions.dtype != np.int32 or counts.dtype != np.int32:
+            raise ValueError("expected int64 'visit_states', int32 'visit_actions', 'visit_counts'")
+        if not states.shape == actions.shape == counts.shape or states.ndim != 1:
+            raise ValueError("'visit_states', 'visit_actions', 'visit_counts' differ in shape")
+        if counts.size and (
+            counts.min() < 1 or actions.min() < 0 or actions.max() >= self.n_actions
+        ):
+            raise ValueError("visit counts must be >= 1 for actions in the action space")
+        unique, inverse = np.unique(states, return_inverse=True)
+        table = np.zeros((unique.size, self.n_actions), dtype=np.float32)
+        np.add.at(table, (inverse, actions), counts.astype(np.float32))
+        self.visit_table.load(unique, table)
 
 
 class QLearning(TabularAgent):

@@ -126,7 +126,11 @@ def replay_backwards(
     agent: TabularAgent, rollouts: list[list[Transition]], *, sweeps: int, alpha: float
 ) -> None:
     """``sweeps`` one-step Q-learning passes of step ``alpha`` over ``rollouts``, each
-    rollout backwards, into ``agent``."""
+    rollout backwards, into ``agent``; each transition counts as one visit
+    (:meth:`~dexgrip.agents.TabularAgent.count_visit`), however many sweeps replay it."""
+    for traj in rollouts:
+        for s, a, *_ in traj:
+            agent.count_visit(s, a)
     for _ in range(sweeps):
         for traj in rollouts:
             for s, a, r, s2, term in reversed(traj):
