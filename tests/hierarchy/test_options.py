@@ -15,6 +15,7 @@ from dexgrip.constants import actor_index
 from dexgrip.envs.actions import ActionMapping, action_to_pair
 from dexgrip.envs.levels import N_LEVELS
 from dexgrip.envs.scripted import SCRIPTS
+from dexgrip.hierarchy.homing import homing_action
 from dexgrip.hierarchy.options import (
     SKILL_ACTION_SPACE,
     SKILL_OBSERVATION_SPACE,
@@ -23,7 +24,6 @@ from dexgrip.hierarchy.options import (
     OptionSet,
     OptionSetError,
     hand_coded_option,
-    homing_action,
 )
 
 

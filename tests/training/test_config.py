@@ -27,6 +27,8 @@ from dexgrip.training.config import (
         (lambda: PipelineConfig(seed="x"), "run.seed = 'x'"),
         (lambda: PipelineConfig(skills="learnt"), "run.skills = 'learnt'"),
         (lambda: replace(PipelineConfig(), qualify_episodes=-1), "run.qualify_episodes"),
+        (lambda: PipelineConfig(min_visits=-2), "run.min_visits = -2: must be >= 0"),
+        (lambda: PipelineConfig(min_visits=2.5), "run.min_visits = 2.5"),
         (lambda: OptionOverrides(max_steps="many"), "option.max_steps = 'many'"),
         (lambda: OptionOverrides(stop_beside_top=True), "option.stop_beside_top = True"),
         (lambda: SkillOverrides({"alpah": 0.1}), "unknown key 'skill.alpah'"),
@@ -57,6 +59,15 @@ def test_an_option_key_reaches_the_gaits_it_applies_to() -> None:
         resolve({}).to_dict()["resolved_options"]["rotate_y_pos"]["hand_coded"]["stop_beside_top"]
         == 70.0
     )
+
+
+def test_min_visits_reaches_the_learned_options_only() -> None:
+    resolved = resolve({"run": {"min_visits": 12}}).to_dict()["resolved_options"]
+    for skill in ("rotate_x_pos", "rotate_right", "lift"):
+        assert resolved[skill]["learned"]["min_visits"] == 12
+        assert resolved[skill]["hand_coded"]["min_visits"] == 0
+    greedy = resolve({}).to_dict()["resolved_options"]["rotate_x_pos"]["learned"]
+    assert greedy["min_visits"] == 0
 
 
 def test_the_quick_preset_is_a_config_and_its_layer_the_changed_keys() -> None:

@@ -26,10 +26,11 @@ at the goal (``OrientEnv``'s ``settle_steps``) and the homing steps below are lo
 steps of the option too, but they are not the policy's.
 
 With ``home_at_end`` an option that ends (but for a drop or the goal) with the ball held and
-its commanded levels off the grasp levels first steps them back (:func:`homing_action`), so
-the next option starts where skills start; learned options do this by default
-(:func:`learned_defaults`; not ``lower``), and the tilt gaits, which may stop mid-cycle on
-top or beside it; the other gaits end their closed cycles at the grasp levels anyway.
+its commanded levels off the grasp levels first steps them back
+(:func:`~dexgrip.hierarchy.homing.homing_action`), so the next option starts where skills
+start; learned options do this by default (:func:`learned_defaults`; not ``lower``), and the
+tilt gaits, which may stop mid-cycle on top or beside it; the other gaits end their closed
+cycles at the grasp levels anyway.
 
 Each option also has an *initiation set* (Sutton, Precup & Singh 1999): ``lift`` can start
 only while the ball is down, the z twists (``rotate_right``, ``rotate_left``) only while it is
@@ -67,11 +68,12 @@ from dexgrip._atomic import atomic_write_json, read_format_json
 from dexgrip._version import __version__
 from dexgrip.agents import AgentFileError, load_agent
 from dexgrip.agents.base import BaseAgent
-from dexgrip.constants import ACTOR_KINDS, CONTROL_PERIOD_S, N_ACTORS, SKILLS
+from dexgrip.constants import CONTROL_PERIOD_S, N_ACTORS, SKILLS
 from dexgrip.envs.actions import N_ACTIONS
 from dexgrip.envs.levels import N_LEVELS
 from dexgrip.envs.observations import OPTION_VIEWS, agent_observation, agent_observation_space
 from dexgrip.envs.scripted import HandCodedSkill
+from dexgrip.hierarchy.conservative import SafeImprovement
 from dexgrip.hierarchy.observation import HighLevelState
 
 MANIFEST = "manifest.json"
@@ -83,7 +85,7 @@ TWIST_INITIATION_SETS = ("top", "held", "any")
 #: The most low-level steps an option may take (``max_steps``): 200 s of the gripper at its
 #: 0.2 s control period, where the whole task takes about 60 (the paper).
 MAX_OPTION_STEPS = 1000
-_INT_SETTINGS = ("max_steps", "min_steps", "quantum")
+_INT_SETTINGS = ("max_steps", "min_steps", "quantum", "min_visits")
 _BOOL_SETTINGS = ("until_state_change", "stop_at_home", "home_at_end", "stop_on_top")
 #: The x/y tilts, whose gaits stop mid-cycle on top or beside it (``stop_on_top``,
 #: ``stop_beside_top``) and then step home; ``SKILLS[q]`` turns quadrant ``q`` up
@@ -98,6 +100,7 @@ OFF_IN_OLD_MANIFESTS: dict[str, Any] = {
     "home_at_end": False,
     "stop_on_top": False,
     "stop_beside_top": 90.0,
+    "min_visits": 0,
 }
 MANIFEST_FORMAT = "dexgrip.optionset"
 MANIFEST_VERSION = 1
@@ -159,10 +162,10 @@ class Option:
             starts where skills were trained to start).
         home_at_end: when the option ends with the ball held but its commanded levels away
             from the grasp levels (``max_steps`` ran out, or ``stop_at_home`` is off), it steps
-            them back first (:func:`homing_action`, one level per actor and step; the steps
-            count as the option's), so the next option starts at the grasp levels, or as
-            close to them as this skill's moves get (both fingers of a pair move at once, so
-            an offset another skill's lateral convention made may stay).
+            them back first (:func:`~dexgrip.hierarchy.homing.homing_action`, one level per
+            actor and step; the steps count as the option's), so the next option starts at the
+            grasp levels, or as close to them as this skill's moves get (both fingers of a pair
+            move at once, so an offset another skill's lateral convention made may stay).
         stop_on_top: a state change that brings the target on top ends the option at once,
             not before ``min_steps`` but whatever ``quantum`` and ``stop_at_home`` say (with
             ``home_at_end`` it then steps home; without, it hands over mid-cycle).
@@ -174,6 +177,11 @@ class Option:
             stop there would hand the same state back.
         observation: what the policy sees: ``"measured"`` (12 measured levels, the paper's
             state) or ``"both"`` (measured then commanded levels, 24 values).
+        min_visits: 0: a learned policy takes its greedy action. N >= 1: safe improvement over
+            the skill's gait (:mod:`dexgrip.hierarchy.conservative`): the gait's action unless
+            the agent took it at least N times in that state while learning, else the
+            best-valued action among those taken that often. Needs a tabular agent that counted
+            its visits and ``observation="both"``.
         source: ``"agent"`` (a saved agent) or ``"hand_coded"``.
     """
 
@@ -189,7 +197,9 @@ class Option:
     stop_on_top: bool = False
     stop_beside_top: float = 90.0
     observation: str = "measured"
+    min_visits: int = 0
     source: str = "agent"
+    improvement: SafeImprovement | None = field(default=None, init=False, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         if self.skill not in SKILLS:
@@ -246,6 +256,9 @@ class Option:
                 f"{self.observation!r} feeds it {SKILL_OBSERVATION_SPACES[self.observation]}; "
                 f"{hint}"
             )
+        if self.min_visits:
+            self._check_min_visits()
+            object.__setattr__(self, "improvement", SafeImprovement(self.skill, self.min_visits))
         if self.initiation not in INITIATION_SETS:
             raise ValueError(
                 f"option {self.skill}: initiation={self.initiation!r} is not one of "
@@ -258,10 +271,30 @@ class Option:
                 f"max_steps={self.max_steps}, quantum={self.quantum}"
             )
 
+    def _check_min_visits(self) -> None:
+        """Refuse ``min_visits`` where there is no learned policy with counts to weigh."""
+        where = f"option {self.skill}: min_visits={self.min_visits}"
+        if self.min_visits < 0:
+            raise ValueError(f"{where} must be >= 0 (0: the greedy policy)")
+        if self.source != "agent":
+            raise ValueError(f"{where} weighs a learned agent against its gait; a gait has none")
+        if isinstance(self.policy, SettingsOnlyPolicy):
+            return
+        if self.observation != "both":
+            raise ValueError(
+                f"{where} needs the commanded levels to follow the gait; use observation='both'"
+            )
+        table = getattr(self.policy, "visit_table", None)
+        if table is None or table.n_rows == 0:
+            raise ValueError(
+                f"{where}: its agent holds no visit counts (a tabular agent saved before dexgrip "
+                "counted them, or never trained); train the skill again or set min_visits=0"
+            )
+
     def settings(self) -> dict[str, Any]:
         """Every field but the policy, JSON-ready; a hand-coded option adds its ``gait``
         (prefix and cycle of finger-pair actions)."""
-        out = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "policy"}
+        out = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "policy" and f.init}
         if self.source == "hand_coded" and isinstance(self.policy, HandCodedSkill):
             out["gait"] = _gait_record(self.policy)
         return out
@@ -304,18 +337,25 @@ class Option:
         return held and (on_top or self.initiation == "held")
 
     def begin(self) -> None:
-        """Reset the policy's per-run state (the step counter of a hand-coded gait)."""
+        """Reset the policy's per-run state (the step counter of a hand-coded gait; with
+        ``min_visits``, the gait's phase and the states left the gait from)."""
         reset = getattr(self.policy, "reset", None)
         if callable(reset):
             reset()
+        if self.improvement is not None:
+            self.improvement.reset()
 
     def act(self, obs: Any) -> int:
-        return int(self.policy.act(obs, greedy=True))
+        """The policy's action for ``obs`` (:meth:`policy_observation`)."""
+        if self.improvement is None:
+            return int(self.policy.act(obs, greedy=True))
+        agent: Any = self.policy
+        return self.improvement.choose(np.asarray(obs), agent.q_values(obs), agent.visits(obs))
 
 
 #: Option settings recorded in the manifest (and read back): every field but these three.
 _TERMINATION_KEYS = tuple(
-    f.name for f in fields(Option) if f.name not in ("skill", "policy", "source")
+    f.name for f in fields(Option) if f.init and f.name not in ("skill", "policy", "source")
 )
 
 
@@ -341,33 +381,6 @@ def default_initiation(skill: str) -> str:
     if skill == "lift":
         return "down"
     return "top" if skill in TWIST_SKILLS else "held"
-
-
-#: Weight of a level left off home, per actor kind (lateral, swing, bend), by which
-#: :func:`homing_action` breaks ties: it restores the grip (bend) first, then the swing.
-_HOMING_WEIGHTS = np.tile([1.0, 1.1, 1.2], N_ACTORS // len(ACTOR_KINDS))
-
-
-def homing_action(levels: np.ndarray, home: np.ndarray, deltas: np.ndarray) -> int | None:
-    """The action that moves the commanded ``levels`` furthest towards ``home`` in one step
-    (levels clipped to ``0..N_LEVELS - 1`` as the env does), or None when none gets closer.
-
-    ``deltas``: the skill's ``(49, 12)`` level changes (``ActionMapping.deltas``). Each step
-    lowers the distance by at least one level, so homing ends within ``N_ACTORS * (N_LEVELS -
-    1)`` steps. Among actions that lower it equally, restoring a bend beats a swing, a swing
-    beats a lateral level, and fewer moves beat more (a pair whose fingers are off in opposite
-    ways stays put).
-    """
-    levels = np.asarray(levels, dtype=np.int64)
-    home = np.asarray(home, dtype=np.int64)
-    after = np.clip(levels + np.asarray(deltas, dtype=np.int64), 0, N_LEVELS - 1)
-    distance = np.abs(after - home).sum(axis=1)
-    if distance.min() >= np.abs(levels - home).sum():
-        return None
-    weighted = np.abs(after - home) @ _HOMING_WEIGHTS  # a bend left off weighs most
-    weighted += 1e-3 * np.abs(after - levels).sum(axis=1)  # then: move as little as possible
-    candidates = np.flatnonzero(distance == distance.min())
-    return int(candidates[np.argmin(weighted[candidates])])
 
 
 def option_overrides(skill: str, overrides: dict[str, Any]) -> dict[str, Any]:

@@ -28,13 +28,14 @@ from dexgrip.constants import (
 from dexgrip.envs.actions import pair_to_action
 from dexgrip.envs.levels import N_LEVELS
 from dexgrip.envs.skill_env import SkillEnv, own_backend
+from dexgrip.hierarchy.homing import homing_action
 from dexgrip.hierarchy.observation import (
     N_STATES,
     HighLevelObserver,
     HighLevelState,
     finite_euler,
 )
-from dexgrip.hierarchy.options import Option, OptionSet, as_option_set, homing_action
+from dexgrip.hierarchy.options import Option, OptionSet, as_option_set
 from dexgrip.rotations import random_quat
 
 STARTS = ORIENT_STARTS

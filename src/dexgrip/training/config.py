@@ -290,6 +290,7 @@ RUN_MINIMUMS = {
     "skill_eval_episodes": 1,
     "qualify_episodes": 0,
     "qualify_confirm_episodes": 0,
+    "min_visits": 0,
 }
 
 
@@ -319,6 +320,9 @@ class PipelineConfig:
         qualify_episodes: high-level trials per learned skill against its gait (0 = keep all).
         qualify_confirm_episodes: trials that confirm a skill not worse in the first ones
             (0 = one stage).
+        min_visits: 0: learned options act greedily on their values; N >= 1: each follows its
+            gait unless its data holds the gait's action at least N times in that state, and
+            then takes the best action taken that often (safe policy improvement).
     """
 
     seed: int = 0
@@ -328,6 +332,7 @@ class PipelineConfig:
     skill_eval_episodes: int = 20
     qualify_episodes: int = 120
     qualify_confirm_episodes: int = 500
+    min_visits: int = 0
     orient: OrientTrainingConfig = field(default_factory=OrientTrainingConfig)
     skill: SkillOverrides = field(default_factory=SkillOverrides)
     per_skill: Mapping[str, SkillOverrides] = field(default_factory=dict)
@@ -406,10 +411,13 @@ class PipelineConfig:
 
     def learned_option_kwargs(self, skill: str, observation: str | None = None) -> dict[str, Any]:
         """The :class:`~dexgrip.hierarchy.Option` keywords of ``skill``'s learned option:
-        ``learned_defaults(skill)``, then the observation mode (``observation``, default the
-        skill's own), then ``[option]`` (``twist_initiation`` for the z twists only)."""
+        ``learned_defaults(skill)`` and ``min_visits``, then the observation mode
+        (``observation``, default the skill's own), then ``[option]`` (``twist_initiation`` for
+        the z twists only)."""
         mode = observation or str(self.skill_config(skill).observation)
-        kwargs = {} if mode == "measured" else {"observation": mode}
+        kwargs: dict[str, Any] = {} if mode == "measured" else {"observation": mode}
+        if self.min_visits:
+            kwargs["min_visits"] = self.min_visits
         defaults = learned_defaults(skill)
         return {**kwargs, **option_overrides(skill, {**defaults, **self.option})}
 
