@@ -13,6 +13,7 @@ from dexgrip.hierarchy.rule import ExploringRulePolicy, QuadrantRulePolicy
 from dexgrip.training.hierarchical import OrientEpisodes, evaluate_orient
 from dexgrip.training.qualify import (
     Trial,
+    TrialRun,
     binomial_tail,
     compare,
     p_greater,
@@ -132,21 +133,47 @@ def test_an_option_better_on_one_measure_and_worse_on_none_is_kept(
     k = dexgrip.SKILLS.index("rotate_left")
     calls: list[tuple[int, bool]] = []
 
-    def fake_trial(options: OptionSet, episodes: int, **kwargs: object) -> Trial:
-        learned = options[k].source == "agent"
-        calls.append((episodes, learned))
-        low = [60 - 5 * learned] * episodes
-        return _trial([0] * episodes, [1] * episodes, low, runs=1, k=k)
+    class FakeRun:
+        def __init__(self, options: OptionSet, **kwargs: object) -> None:
+            self.learned = options[k].source == "agent"
+            self.done = 0
 
-    monkeypatch.setattr(qualify, "trial_in_context", fake_trial)
+        def extend(self, tasks: int) -> Trial:
+            if tasks > self.done:  # only the tasks not run yet are run
+                calls.append((tasks - self.done, self.learned))
+                self.done = tasks
+            low = [60 - 5 * self.learned] * tasks
+            return _trial([0] * tasks, [1] * tasks, low, runs=1, k=k)
+
+        def close(self) -> None:
+            pass
+
+    monkeypatch.setattr(qualify, "TrialRun", FakeRun)
     options = [hand_coded_option(s) for s in dexgrip.SKILLS]
     options[k] = dataclasses.replace(options[k], source="agent")
     chosen, report = qualify_options(OptionSet(options), episodes=6, confirm_episodes=40)
     (result,) = report
     assert result.kept_learned and result.reason.startswith("better on low-level actions")
     assert [s.tasks for s in result.stages] == [6, 40]
-    assert calls == [(6, False), (6, True), (40, False), (40, True)]
+    # each side runs its first 6 tasks once, then only the 34 that confirm
+    assert calls == [(6, True), (6, False), (34, True), (34, False)]
     assert chosen[k].source == "agent"
+
+
+def test_an_extended_trial_is_the_longer_trial() -> None:
+    options = OptionSet.hand_coded()
+    run = TrialRun(options, seed=3)
+    try:
+        short = run.extend(2)
+        extended = run.extend(4)
+        assert run.extend(3).episodes.rows() == extended.head(3).episodes.rows()  # no new task
+    finally:
+        run.close()
+    long = trial_in_context(options, 4, seed=3)
+    assert extended.episodes.rows() == long.episodes.rows()
+    assert short.episodes.rows() == long.head(2).episodes.rows()
+    for name in ("runs", "drops", "actions"):
+        assert np.array_equal(getattr(extended, name), getattr(long, name))
 
 
 def test_a_longer_trial_begins_with_the_tasks_of_a_shorter_one() -> None:

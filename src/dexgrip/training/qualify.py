@@ -48,6 +48,7 @@ __all__ = [
     "OptionLedger",
     "Qualification",
     "Trial",
+    "TrialRun",
     "binomial_tail",
     "compare",
     "p_greater",
@@ -146,6 +147,66 @@ class Trial:
         )
 
 
+class TrialRun:
+    """A trial that grows: :meth:`extend` runs the tasks that :func:`trial_in_context` with
+    the same arguments would run after those done so far, so a trial of 120 tasks extended to
+    500 is the trial of 500, without running its first 120 again. :meth:`close` frees the env.
+
+    The tie-break generators of the learned policies are reseeded with ``seed`` and kept per
+    run (restored before and saved after each extension), so runs that share options do not
+    share their streams.
+    """
+
+    def __init__(
+        self,
+        options: OptionSet,
+        *,
+        seed: int,
+        explore: float = 0.3,
+        env_kwargs: dict[str, Any] | None = None,
+    ) -> None:
+        self.seed = seed
+        self._learned = [
+            o.policy
+            for o in options
+            if isinstance(getattr(o.policy, "rng", None), np.random.Generator)
+        ]
+        self._rng_states = [np.random.default_rng(seed).bit_generator.state for _ in self._learned]
+        self.env = OptionLedger(
+            gym.make("dexgrip/Orient-v0", options=options, **dict(env_kwargs or {}))
+        )
+        self.policy = ExploringRulePolicy(explore, seed + 1)  # its own stream, not the starts'
+        self._parts: list[OrientEpisodes] = []
+
+    def __len__(self) -> int:
+        return sum(len(p) for p in self._parts)
+
+    def extend(self, tasks: int) -> Trial:
+        """The trial's first ``tasks`` tasks, running those not run yet."""
+        if tasks > len(self):
+            for policy, state in zip(self._learned, self._rng_states, strict=True):
+                policy.rng.bit_generator.state = state
+            first = self.seed if not self._parts else None  # later tasks go on from there
+            self._parts.append(
+                evaluate_orient(self.env, self.policy, tasks - len(self), seed=first)
+            )
+            self._rng_states = [p.rng.bit_generator.state for p in self._learned]
+        return self.trial().head(tasks)
+
+    def trial(self) -> Trial:
+        """Every task run so far, with every option's charges."""
+        rows = [r for p in self._parts for r in p.rows()]
+        shape = (len(rows), len(SKILLS))
+        charges = (self.env.runs, self.env.drops, self.env.actions)
+        return Trial(
+            OrientEpisodes.from_rows(rows),
+            *(np.asarray(c, dtype=np.int64).reshape(shape) for c in charges),
+        )
+
+    def close(self) -> None:
+        self.env.close()
+
+
 def trial_in_context(
     options: OptionSet,
     episodes: int,
@@ -161,18 +222,11 @@ def trial_in_context(
     seed differ only where their options do, and the first ``n`` tasks of a longer trial are
     the tasks of a trial of ``n``.
     """
-    for option in options:
-        if isinstance(getattr(option.policy, "rng", None), np.random.Generator):
-            setattr(option.policy, "rng", np.random.default_rng(seed))  # noqa: B010
-    env = OptionLedger(gym.make("dexgrip/Orient-v0", options=options, **dict(env_kwargs or {})))
-    policy = ExploringRulePolicy(explore, seed + 1)  # its own stream, not the starts'
+    run = TrialRun(options, seed=seed, explore=explore, env_kwargs=env_kwargs)
     try:
-        res = evaluate_orient(env, policy, episodes, seed=seed)
+        return run.extend(episodes)
     finally:
-        env.close()
-    shape = (len(res), len(SKILLS))
-    charges = (env.runs, env.drops, env.actions)
-    return Trial(res, *(np.asarray(rows, dtype=np.int64).reshape(shape) for rows in charges))
+        run.close()
 
 
 # --- judging ------------------------------------------------------------------------------
@@ -317,24 +371,24 @@ def qualify_options(
     kwargs: dict[str, Any] = {"seed": seed, "explore": explore}
     kwargs["env_kwargs"] = dict(env_kwargs or {})
     chosen = list(OptionSet.hand_coded(**(hand_overrides or {})))
-    base = trial_in_context(OptionSet(chosen), episodes, **kwargs)
+    base = TrialRun(OptionSet(chosen), **kwargs)  # grows to the longest stage it is paired with
     report = []
     for i, skill in enumerate(SKILLS):
         if learned[i].source == "hand_coded":
             continue
         candidate = [learned[i] if j == i else o for j, o in enumerate(chosen)]
+        run = TrialRun(OptionSet(candidate), **kwargs)
         stages, keep, reason = [], False, ""
-        for n in sizes:
-            if len(base) < n:  # the longer base trial starts with the same tasks
-                base = trial_in_context(OptionSet(chosen), n, **kwargs)
-            trial = trial_in_context(OptionSet(candidate), n, **kwargs)
-            stages.append(compare(trial, base.head(n), skill))
+        for n in sizes:  # a longer stage begins with the tasks of the shorter one
+            stages.append(compare(run.extend(n), base.extend(n), skill))
             keep, reason = _verdict(stages[-1], n == sizes[-1], min_runs)
             if not keep:
                 break
         report.append(Qualification(skill, keep, reason, tuple(stages)))
         if keep:
-            chosen, base = candidate, trial
+            chosen, (base, run) = candidate, (run, base)
+        run.close()
+    base.close()
     result = OptionSet(chosen)
     result.files = {
         s: f for s, f in learned.files.items() if result[SKILLS.index(s)].source == "agent"
