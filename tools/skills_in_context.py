@@ -1,15 +1,17 @@
 """Each learned skill of a run folder inside the high-level task, among the hand-coded gaits.
 
 python tools/skills_in_context.py RUN [--episodes 60] [--explore 0.3] [--seed 4242]
-                                 [--learned home_at_end=false ...]
+                                 [--learned home_at_end=false ...] [--only SKILL ...]
 
 For the gaits alone and then for each skill of ``RUN/skills`` swapped in alone (the other
 seven stay gaits), ``--episodes`` tasks of ``dexgrip/Orient-v0`` from ``--seed`` are run by
 the hand-coded high level with ``--explore`` random options
 (``dexgrip.training.qualify.trial_in_context``, the trial that qualification runs, without
 its one-by-one acceptance). Prints a Markdown table: success, drops in all tasks, the
-median low-level actions per task, and the runs of the swapped-in skill with the drops charged
-to them. The learned options are frozen as today's
+median low-level actions per task, the runs of the swapped-in skill with the drops and the
+low-level actions per run charged to them, and against the gaits on the same tasks the median
+paired difference of low-level actions per task with the sign test's one-sided p of fewer
+(``dexgrip.training.qualify.compare``). The learned options are frozen as today's
 ``dexgrip.training.freezing.learned_option`` freezes them (a run frozen before
 ``home_at_end`` ended them with ``--learned home_at_end=false --learned
 stop_at_home=true``), with the ``--learned`` changes.
@@ -27,7 +29,7 @@ import numpy as np
 from dexgrip.constants import SKILLS
 from dexgrip.hierarchy import OptionSet, hand_coded_option
 from dexgrip.training.pipeline import learned_option, load_run_config
-from dexgrip.training.qualify import trial_in_context
+from dexgrip.training.qualify import compare, trial_in_context
 
 
 def main() -> None:
@@ -41,6 +43,9 @@ def main() -> None:
         action="append",
         default=[],
         help="KEY=JSON: an Option field of the learned options (repeatable)",
+    )
+    parser.add_argument(
+        "--only", action="append", choices=SKILLS, help="try only these skills (repeatable)"
     )
     args = parser.parse_args()
     changes = {}
@@ -56,10 +61,12 @@ def main() -> None:
     hand = [hand_coded_option(s, **overrides) for s in SKILLS]
     print(
         f"| options | success | drops in {args.episodes} tasks | median low-level actions "
-        "| runs of the skill | drops in its runs |"
+        "| runs of the skill | drops in its runs | low-level actions per run "
+        "| paired difference | p fewer actions |"
     )
-    print("| --- | --- | --- | --- | --- | --- |")
-    for name in ("gaits only", *SKILLS):
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    gaits = None
+    for name in ("gaits only", *(args.only or SKILLS)):
         options = [
             dataclasses.replace(learned_option(skills_dir, s, cfg), **changes) if s == name else o
             for s, o in zip(SKILLS, hand, strict=True)
@@ -72,14 +79,20 @@ def main() -> None:
             env_kwargs=cfg.orient.margins(),
         )
         res = trial.episodes
-        label = name if name == "gaits only" else f"learned `{name}`"
-        own = "| | " if name == "gaits only" else ""
-        if not own:
-            k = SKILLS.index(name)
-            own = f"| {int(trial.runs[:, k].sum())} | {int(trial.drops[:, k].sum())} "
+        label, own = name, "| | | | | |"
+        if gaits is None:
+            gaits = trial
+        else:
+            label, k = f"learned `{name}`", SKILLS.index(name)
+            runs, cmp = int(trial.runs[:, k].sum()), compare(trial, gaits, name)
+            per_run = trial.actions[:, k].sum() / runs if runs else float("nan")
+            own = (
+                f"| {runs} | {int(trial.drops[:, k].sum())} | {per_run:.1f} "
+                f"| {cmp.low_level_difference:+g} | {cmp.p_fewer_actions:.2f} |"
+            )
         print(
             f"| {label} | {res.success.mean():.1%} | {int(res.drops.sum())} "
-            f"| {np.median(res.low_level_actions):g} {own}|",
+            f"| {np.median(res.low_level_actions):g} {own}",
             flush=True,
         )
 
