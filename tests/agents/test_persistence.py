@@ -333,6 +333,25 @@ def test_a_file_saved_before_visit_counts_loads_with_none(saved: Path, tmp_path:
     assert agent.q_values(0).shape == (4,)
 
 
+def test_visit_counts_naming_a_pair_twice_are_refused(saved: Path, tmp_path: Path) -> None:
+    arrays, meta = persistence.read_agent_file(saved)
+    for name in ("visit_states", "visit_actions", "visit_counts"):
+        arrays[name] = np.concatenate([arrays[name], arrays[name][:1]])
+    bad = persistence.write_agent_file(tmp_path / "bad.npz", arrays, meta)
+    with pytest.raises(AgentFileError, match="twice"):
+        load_agent(bad)
+
+
+def test_a_refused_reward_counts_no_visit() -> None:
+    agent = QLearning(spaces.Discrete(3), spaces.Discrete(2), alpha=0.1, gamma=0.9, epsilon=0.1)
+    agent.start(0)
+    with pytest.raises(ValueError, match="not finite"):
+        agent.step(float("nan"), 1, False, False)
+    assert agent.visits(0).sum() == 0
+    agent.step(1.0, 1, False, False)
+    assert agent.visits(0).sum() == 1
+
+
 def test_visit_counts_below_one_are_refused(saved: Path, tmp_path: Path) -> None:
     arrays, meta = persistence.read_agent_file(saved)
     arrays["visit_counts"] = -arrays["visit_counts"]

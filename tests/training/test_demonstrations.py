@@ -101,3 +101,17 @@ def test_a_dataset_of_another_skill_is_refused() -> None:
         train_skill(SKILL, cfg)
     with pytest.raises(DatasetError, match="no Minari dataset"):
         train_skill(SKILL, default_config(SKILL, demo_dataset="dexgrip/none/x-v0", episodes=0))
+
+
+def test_a_replayed_transition_counts_one_visit_however_many_sweeps() -> None:
+    from gymnasium import spaces
+
+    from dexgrip.agents import QLambda
+    from dexgrip.training.demonstrations import replay_backwards
+
+    agent = QLambda(spaces.Discrete(4), spaces.Discrete(3), alpha=0.1, gamma=0.9, epsilon=0.1)
+    rollouts = [[(0, 1, 0.0, 1, False), (1, 2, 1.0, 2, True)], [(0, 1, 0.0, 3, True)]]
+    replay_backwards(agent, rollouts, sweeps=3, alpha=0.5)
+    assert agent.visits(0).tolist() == [0, 2, 0]
+    assert agent.visits(1).tolist() == [0, 0, 1]
+    assert agent.q_values(1)[2] > 0  # and the sweeps did learn

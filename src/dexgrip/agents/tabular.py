@@ -237,9 +237,11 @@ class TabularAgent(BaseAgent):
         return epsilon_greedy(q, self.epsilon, self.rng)
 
     def step(self, reward: float, next_obs: Any, terminated: bool, truncated: bool) -> int | None:
-        if self._s >= 0:  # the pair whose outcome this step reports
-            self.count_visit(self._s, self._a)
-        return super().step(reward, next_obs, terminated, truncated)
+        state, action = self._s, self._a  # the pair whose outcome this step reports
+        next_action = super().step(reward, next_obs, terminated, truncated)
+        if state >= 0:  # counted once the step was learned from (a refused reward is not)
+            self.count_visit(state, action)
+        return next_action
 
     def memory_bytes(self) -> int:
         return self.table.memory_bytes() + self.visit_table.memory_bytes()
@@ -321,9 +323,11 @@ class TabularAgent(BaseAgent):
             counts.min() < 1 or actions.min() < 0 or actions.max() >= self.n_actions
         ):
             raise ValueError("visit counts must be >= 1 for actions in the action space")
+        if np.unique(np.stack([states, actions.astype(np.int64)]), axis=1).shape[1] != states.size:
+            raise ValueError("'visit_states', 'visit_actions' name a pair twice")
         unique, inverse = np.unique(states, return_inverse=True)
         table = np.zeros((unique.size, self.n_actions), dtype=np.float32)
-        np.add.at(table, (inverse, actions), counts.astype(np.float32))
+        table[inverse, actions] = counts
         self.visit_table.load(unique, table)
 
 
@@ -414,7 +418,7 @@ class _LambdaAgent(TabularAgent):
         }
 
     def memory_bytes(self) -> int:
-        return self.table.memory_bytes() + self.traces.nbytes()
+        return super().memory_bytes() + self.traces.nbytes()
 
     def _clear_episode(self) -> None:
         super()._clear_episode()
