@@ -10,14 +10,15 @@ import pytest
 
 import dexgrip
 from dexgrip.agents import QLambda
-from dexgrip.envs.actions import pair_to_action
+from dexgrip.envs.actions import PAUSE_ACTION, pair_to_action
 from dexgrip.envs.levels import N_LEVELS
 from dexgrip.envs.scripted import HandCodedSkill
 from dexgrip.envs.skills import skill_spec
-from dexgrip.hierarchy.conservative import PAUSE_ACTION, GaitBaseline, spibb_action
+from dexgrip.hierarchy.conservative import GaitBaseline, spibb_action
 from dexgrip.hierarchy.options import (
     SKILL_ACTION_SPACE,
     SKILL_BOTH_OBSERVATION_SPACE,
+    SKILL_OBSERVATION_SPACE,
     Option,
     OptionSet,
     hand_coded_option,
@@ -169,8 +170,12 @@ def test_a_state_left_the_gait_from_once_gets_the_gait_the_next_time() -> None:
 def test_bad_min_visits_are_refused_with_the_reason() -> None:
     with pytest.raises(ValueError, match="a gait has none"):
         hand_coded_option("rotate_x_pos", min_visits=3)
-    with pytest.raises(ValueError, match="observation='both'"):
-        Option("rotate_x_pos", _counted_agent(), min_visits=3, observation="measured")
+    measured = QLambda(
+        SKILL_OBSERVATION_SPACE, SKILL_ACTION_SPACE, alpha=0.1, gamma=0.9, epsilon=0.1
+    )
+    measured.count_visit(0, 0)
+    with pytest.raises(ValueError, match="min_visits=3 needs the commanded levels"):
+        Option("rotate_x_pos", measured, min_visits=3, observation="measured")
     with pytest.raises(ValueError, match="no visit counts"):
         Option("rotate_x_pos", _agent(), min_visits=3, observation="both")
     with pytest.raises(ValueError, match=">= 0"):

@@ -67,6 +67,10 @@ def pair_to_action(i: int, j: int) -> int:
     return (int(i) - 1) * N_MOVES + (int(j) - 1)
 
 
+#: The action that moves no actor: (7, 7), pause / pause.
+PAUSE_ACTION = (N_MOVES - 1) * N_MOVES + (N_MOVES - 1)
+
+
 def action_to_pair(action: int) -> tuple[int, int]:
     """``(i, j)`` of a Discrete(49) index."""
     if not (isinstance(action, (int, np.integer)) and 0 <= action < N_ACTIONS):

@@ -1,9 +1,9 @@
 """Safe policy improvement over a hand-coded gait, for a learned option.
 
-A learned skill's table rests, off its gait's cycle, on one or two updates per pair: its
-greedy action there is a guess. Safe policy improvement with baseline bootstrapping (SPIBB,
-Laroche, Trichelair & Tachet des Combes, ICML 2019) keeps the baseline's choice wherever the
-data is thin. With a deterministic baseline (the gait) its Pi_b-SPIBB policy is, in each state:
+Off its gait's cycle a learned skill's greedy action may rest on a single update. Safe policy
+improvement with baseline bootstrapping (SPIBB, Laroche, Trichelair & Tachet des Combes, ICML
+2019) keeps the baseline's choice wherever the data is thin. With a deterministic baseline (the
+gait) its Pi_b-SPIBB policy is, in each state:
 
 - the gait's action where the learner took it fewer than ``min_visits`` times there (the
   baseline's probability stays on a pair the data cannot judge);
@@ -12,35 +12,33 @@ data is thin. With a deterministic baseline (the gait) its Pi_b-SPIBB policy is,
 
 So a policy whose data never supports a change is the gait itself, action for action.
 
-The values are the learner's own (Q(lambda) estimates of its greedy policy), not those of a
-SPIBB policy iteration on a model of the data. Where they favour a loop off the gait (a bend
-and a stretch in turn, which the learner tried so often that both pairs are well counted), the
-option would repeat it until ``max_steps``. :class:`SafeImprovement` therefore leaves the gait
-at most once from each state in a run of the option: in a state it already left the gait from,
-it takes the gait's action.
+The values are the learner's own, not those of a SPIBB policy iteration on a model of the
+data. Where they favour a loop off the gait whose pairs are all well counted, the option would
+repeat it until ``max_steps``. :class:`SafeImprovement` therefore leaves the gait at most once
+from each commanded posture in a run of the option: at commanded levels it already left the
+gait from, it takes the gait's action.
 
 The gait is open-loop (:class:`~dexgrip.envs.scripted.HandCodedSkill` counts its steps).
 :class:`GaitBaseline` makes it a policy of the commanded levels, so that it still has an answer
 after the option left the gait: while the option has followed the gait, the gait's next action;
 after a change, the gait's action at the first phase of its cycle with the same commanded
 levels (and the gait goes on from there), and where no phase has them, the step towards the
-levels at the end of the gait's cycle (:func:`~dexgrip.hierarchy.homing.homing_action`; the
-grasp levels for the rotations, the lifted or lowered posture for ``lift`` and ``lower``).
+levels at the end of the gait's prefix and first cycle from where this run started
+(:func:`~dexgrip.hierarchy.homing.homing_action`; the start levels for the closed cycles of
+the rotations, the end of the lift or the descent for ``lift`` and ``lower``).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from dexgrip.envs.actions import pair_to_action
+from dexgrip.envs.actions import PAUSE_ACTION
 from dexgrip.envs.levels import N_LEVELS
 from dexgrip.envs.scripted import SCRIPTS
 from dexgrip.envs.skills import skill_spec
 from dexgrip.hierarchy.homing import homing_action
 
-__all__ = ["PAUSE_ACTION", "GaitBaseline", "SafeImprovement", "spibb_action"]
-
-PAUSE_ACTION = pair_to_action(7, 7)
+__all__ = ["GaitBaseline", "SafeImprovement", "spibb_action"]
 
 
 def spibb_action(q: np.ndarray, visits: np.ndarray, baseline: int, min_visits: int) -> int:
@@ -116,8 +114,8 @@ class GaitBaseline:
 
 class SafeImprovement:
     """The per-run choice of a learned option with ``min_visits``: :func:`spibb_action` with
-    the :class:`GaitBaseline` of ``skill``, leaving the gait at most once from each state in a
-    run (module docstring). Call :meth:`reset` when the option starts."""
+    the :class:`GaitBaseline` of ``skill``, leaving the gait at most once from each commanded
+    posture in a run (module docstring). Call :meth:`reset` when the option starts."""
 
     def __init__(self, skill: str, min_visits: int) -> None:
         if min_visits < 1:
@@ -135,7 +133,7 @@ class SafeImprovement:
         ``q`` and visit counts ``visits`` there."""
         commanded = obs[len(obs) // 2 :]
         gait = self.gait.action(commanded)
-        key = np.asarray(obs, dtype=np.int8).tobytes()
+        key = np.asarray(commanded, dtype=np.int8).tobytes()
         action = gait if key in self._left_from else spibb_action(q, visits, gait, self.min_visits)
         if action != gait:
             self._left_from.add(key)

@@ -46,6 +46,12 @@ limit. With ``"top"`` each quadrant state has 5 options to try instead of 7
 (``docs/log/2026-12-13-design-measurements.md``). ``twist_initiation="held"`` (``[option]
 twist_initiation``) lets the twists start in any held state.
 
+With ``min_visits`` a learned option takes its gait's action wherever the agent's data holds
+that action fewer than ``min_visits`` times in the state, and otherwise the best action the
+data holds that often, leaving the gait at most once from each commanded posture in a run
+(safe policy improvement, :mod:`dexgrip.hierarchy.conservative`; ``improvement`` holds its
+per-run state).
+
 High-level learning never changes an option: options only call ``act(obs, greedy=True)``, which
 never learns, and an :class:`OptionSet` loaded from a folder checks each agent file against
 the SHA-256 recorded in its manifest.
@@ -180,8 +186,9 @@ class Option:
         min_visits: 0: a learned policy takes its greedy action. N >= 1: safe improvement over
             the skill's gait (:mod:`dexgrip.hierarchy.conservative`): the gait's action unless
             the agent took it at least N times in that state while learning, else the
-            best-valued action among those taken that often. Needs a tabular agent that counted
-            its visits and ``observation="both"``.
+            best-valued action among those taken that often, leaving the gait at most once
+            from each commanded posture in a run. Needs a tabular agent that counted its
+            visits and ``observation="both"``.
         source: ``"agent"`` (a saved agent) or ``"hand_coded"``.
     """
 
@@ -287,8 +294,9 @@ class Option:
         table = getattr(self.policy, "visit_table", None)
         if table is None or table.n_rows == 0:
             raise ValueError(
-                f"{where}: its agent holds no visit counts (a tabular agent saved before dexgrip "
-                "counted them, or never trained); train the skill again or set min_visits=0"
+                f"{where}: its policy holds no visit counts (not a tabular agent, one saved "
+                "before dexgrip counted them, or one never trained); train the skill again or "
+                "set min_visits=0"
             )
 
     def settings(self) -> dict[str, Any]:

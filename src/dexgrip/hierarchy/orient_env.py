@@ -25,7 +25,7 @@ from dexgrip.constants import (
     SKILLS,
     VIDEO_SIZE,
 )
-from dexgrip.envs.actions import pair_to_action
+from dexgrip.envs.actions import PAUSE_ACTION
 from dexgrip.envs.levels import N_LEVELS
 from dexgrip.envs.skill_env import SkillEnv, own_backend
 from dexgrip.hierarchy.homing import homing_action
@@ -39,7 +39,6 @@ from dexgrip.hierarchy.options import Option, OptionSet, as_option_set
 from dexgrip.rotations import random_quat
 
 STARTS = ORIENT_STARTS
-PAUSE_ACTION = pair_to_action(7, 7)
 REWARDS = ORIENT_REWARDS
 #: The spaces of every ``OrientEnv`` (a high-level agent must have been made for them).
 ORIENT_OBSERVATION_SPACE = spaces.Discrete(N_STATES)

@@ -84,5 +84,5 @@ def _settings(option: Option) -> dict[str, object]:
     return {
         f.name: getattr(option, f.name)
         for f in dataclasses.fields(option)
-        if f.name not in ("skill", "policy", "source")
+        if f.init and f.name not in ("skill", "policy", "source")
     }

@@ -27,7 +27,7 @@ import gymnasium as gym
 import numpy as np
 
 from dexgrip.agents import TabularAgent
-from dexgrip.envs.actions import N_ACTIONS
+from dexgrip.envs.actions import PAUSE_ACTION
 from dexgrip.envs.observations import agent_observation
 from dexgrip.envs.scripted import HandCodedSkill
 from dexgrip.envs.shaping import SkillShaping
@@ -45,8 +45,6 @@ __all__ = [
 
 Transition = tuple[Any, int, float, Any, bool]
 SKILL_ENV_ID = "dexgrip/Skill-v0"
-#: The pause action (7, 7): no finger moves.
-PAUSE_ACTION = N_ACTIONS - 1
 #: What :func:`prefer_pause_on_ties` adds to ``Q(s, pause)``: below any learned difference.
 PAUSE_BONUS = 1e-3
 
