@@ -160,6 +160,30 @@ def test_an_option_better_on_one_measure_and_worse_on_none_is_kept(
     assert chosen[k].source == "agent"
 
 
+def test_runs_that_share_a_learned_policy_keep_their_own_tie_break_streams() -> None:
+    """An untrained twist breaks every tie with its generator: two runs over the same agent,
+    extended in turn, are each the trial run alone."""
+    from dexgrip.agents import SarsaLambda
+    from dexgrip.hierarchy.options import SKILL_ACTION_SPACE, SKILL_OBSERVATION_SPACE
+
+    agent = SarsaLambda(
+        SKILL_OBSERVATION_SPACE, SKILL_ACTION_SPACE, alpha=0.1, gamma=0.9, epsilon=0.1
+    )
+    options = list(OptionSet.hand_coded())
+    k = dexgrip.SKILLS.index("rotate_right")
+    options[k] = Option("rotate_right", agent, max_steps=4)
+    shared = OptionSet(options)
+    alone = trial_in_context(shared, 4, seed=5)
+    assert alone.runs[:, k].sum() > 0  # the twist ran, so its ties drew numbers
+    with TrialRun(shared, seed=5) as a, TrialRun(shared, seed=5) as b:
+        a.extend(2)
+        b.extend(3)
+        first, second = a.extend(4), b.extend(4)
+    for trial in (first, second):
+        assert trial.episodes.rows() == alone.episodes.rows()
+        assert np.array_equal(trial.actions, alone.actions)
+
+
 def test_an_extended_trial_is_the_longer_trial() -> None:
     options = OptionSet.hand_coded()
     run = TrialRun(options, seed=3)
@@ -170,6 +194,8 @@ def test_an_extended_trial_is_the_longer_trial() -> None:
     finally:
         run.close()
     long = trial_in_context(options, 4, seed=3)
+    with pytest.raises(ValueError, match="tasks must be >= 0"):
+        trial_in_context(options, -1, seed=3)
     assert extended.episodes.rows() == long.episodes.rows()
     assert short.episodes.rows() == long.head(2).episodes.rows()
     for name in ("runs", "drops", "actions"):

@@ -150,7 +150,8 @@ class Trial:
 class TrialRun:
     """A trial that grows: :meth:`extend` runs the tasks that :func:`trial_in_context` with
     the same arguments would run after those done so far, so a trial of 120 tasks extended to
-    500 is the trial of 500, without running its first 120 again. :meth:`close` frees the env.
+    500 is the trial of 500, without running its first 120 again. :meth:`close` (or leaving a
+    ``with`` block) frees the env.
 
     The tie-break generators of the learned policies are reseeded with ``seed`` and kept per
     run (restored before and saved after each extension), so runs that share options do not
@@ -166,7 +167,7 @@ class TrialRun:
         env_kwargs: dict[str, Any] | None = None,
     ) -> None:
         self.seed = seed
-        self._learned = [
+        self._learned: list[Any] = [  # the policies with a tie-break generator
             o.policy
             for o in options
             if isinstance(getattr(o.policy, "rng", None), np.random.Generator)
@@ -181,8 +182,16 @@ class TrialRun:
     def __len__(self) -> int:
         return sum(len(p) for p in self._parts)
 
+    def __enter__(self) -> TrialRun:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
     def extend(self, tasks: int) -> Trial:
         """The trial's first ``tasks`` tasks, running those not run yet."""
+        if tasks < 0:
+            raise ValueError(f"tasks must be >= 0, got {tasks}")
         if tasks > len(self):
             for policy, state in zip(self._learned, self._rng_states, strict=True):
                 policy.rng.bit_generator.state = state
@@ -222,11 +231,8 @@ def trial_in_context(
     seed differ only where their options do, and the first ``n`` tasks of a longer trial are
     the tasks of a trial of ``n``.
     """
-    run = TrialRun(options, seed=seed, explore=explore, env_kwargs=env_kwargs)
-    try:
+    with TrialRun(options, seed=seed, explore=explore, env_kwargs=env_kwargs) as run:
         return run.extend(episodes)
-    finally:
-        run.close()
 
 
 # --- judging ------------------------------------------------------------------------------
@@ -347,6 +353,20 @@ def _verdict(cmp: Comparison, final: bool, min_runs: int) -> tuple[bool, str]:
     return True, f"better on {', '.join(cmp.better_on)}, worse on none in {cmp.tasks} tasks"
 
 
+def _judge(
+    skill: str, run: TrialRun, base: TrialRun, sizes: tuple[int, ...], min_runs: int
+) -> Qualification:
+    """``skill``'s learned option (``run``) against the base (``base``), stage by stage; a
+    longer stage begins with the tasks of the shorter one, and the base grows as needed."""
+    stages, keep, reason = [], False, ""
+    for n in sizes:
+        stages.append(compare(run.extend(n), base.extend(n), skill))
+        keep, reason = _verdict(stages[-1], n == sizes[-1], min_runs)
+        if not keep:
+            break
+    return Qualification(skill, keep, reason, tuple(stages))
+
+
 def qualify_options(
     learned: OptionSet,
     *,
@@ -362,8 +382,9 @@ def qualify_options(
     measure and better on one in the task (module docstring). ``confirm_episodes`` <=
     ``episodes`` judges in one stage.
 
-    The learned policies' tie-break generators are reseeded for each trial (they only break
-    ties between equal Q values); callers that need them afterwards should save them first.
+    The learned policies' tie-break generators are reseeded with ``seed`` for each trial run
+    and kept per run across its extensions (they only break ties between equal Q values);
+    callers that need them afterwards should save them first.
     """
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
@@ -371,24 +392,22 @@ def qualify_options(
     kwargs: dict[str, Any] = {"seed": seed, "explore": explore}
     kwargs["env_kwargs"] = dict(env_kwargs or {})
     chosen = list(OptionSet.hand_coded(**(hand_overrides or {})))
-    base = TrialRun(OptionSet(chosen), **kwargs)  # grows to the longest stage it is paired with
+    runs = [TrialRun(OptionSet(chosen), **kwargs)]  # the base, then the candidate
     report = []
-    for i, skill in enumerate(SKILLS):
-        if learned[i].source == "hand_coded":
-            continue
-        candidate = [learned[i] if j == i else o for j, o in enumerate(chosen)]
-        run = TrialRun(OptionSet(candidate), **kwargs)
-        stages, keep, reason = [], False, ""
-        for n in sizes:  # a longer stage begins with the tasks of the shorter one
-            stages.append(compare(run.extend(n), base.extend(n), skill))
-            keep, reason = _verdict(stages[-1], n == sizes[-1], min_runs)
-            if not keep:
-                break
-        report.append(Qualification(skill, keep, reason, tuple(stages)))
-        if keep:
-            chosen, (base, run) = candidate, (run, base)
-        run.close()
-    base.close()
+    try:
+        for i, skill in enumerate(SKILLS):
+            if learned[i].source == "hand_coded":
+                continue
+            candidate = [learned[i] if j == i else o for j, o in enumerate(chosen)]
+            runs.append(TrialRun(OptionSet(candidate), **kwargs))
+            report.append(_judge(skill, runs[1], runs[0], sizes, min_runs))
+            if report[-1].kept_learned:  # its trial becomes the next skill's base
+                chosen = candidate
+                runs.reverse()
+            runs.pop().close()
+    finally:
+        for run in runs:
+            run.close()
     result = OptionSet(chosen)
     result.files = {
         s: f for s, f in learned.files.items() if result[SKILLS.index(s)].source == "agent"
