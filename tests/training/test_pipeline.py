@@ -324,6 +324,21 @@ def test_skills_must_be_freezable_before_training() -> None:
         freezable_config(resolve({"skill": {"observation": "commanded"}}))
 
 
+def test_min_visits_needs_learned_skills_that_see_the_commanded_levels() -> None:
+    from dexgrip.training.config import ConfigError
+    from dexgrip.training.preflight import check_options
+
+    check_options(resolve({"run": {"min_visits": 3}}))  # the default skills observe "both"
+    with pytest.raises(ConfigError, match=r"skill rotate_x_pos observes 'measured'"):
+        check_options(
+            resolve(
+                {"run": {"min_visits": 3}, "skill": {"rotate_x_pos": {"observation": "measured"}}}
+            )
+        )
+    with pytest.raises(ConfigError, match=r"run\.skills = 'hand-coded'"):
+        check_options(resolve({"run": {"min_visits": 3, "skills": "hand-coded"}}))
+
+
 @pytest.mark.parametrize("mode", ["measured", "commanded", "both"])
 def test_preflight_says_what_freezing_an_untrained_agent_does(mode: str, tmp_path: Path) -> None:
     """The pre-flight check builds no agent; its verdict must match a real freeze and load of

@@ -83,11 +83,13 @@ def screen_skill(record: dict[str, Any]) -> dict[str, float] | None:
 def _screened(
     folder: RunFolder, opts: OptionSet, cfg: PipelineConfig
 ) -> tuple[OptionSet, dict[str, dict[str, float]]]:
-    """``opts`` with each screened-out skill replaced by its gait, and why each was."""
+    """``opts`` with each screened-out skill replaced by its gait, and why each was. Options
+    with ``min_visits`` are not screened: the skill's own evaluation ran its greedy policy."""
     screened, rejected = [], {}
     for option in opts:
         meta = folder.skills_dir / f"{option.skill}.json"
-        reason = screen_skill(read_json(meta, f"metrics of skill {option.skill}"))
+        record = read_json(meta, f"metrics of skill {option.skill}")
+        reason = None if option.min_visits else screen_skill(record)
         if reason is not None:
             screened.append(hand_coded_option(option.skill, **cfg.option))
             rejected[option.skill] = reason

@@ -43,6 +43,7 @@ def check_options(cfg: PipelineConfig) -> None:
         raise
     except (TypeError, ValueError) as exc:
         raise ConfigError(f"{_given(cfg)}: {exc}; fix the value") from None
+    _check_min_visits(cfg)
     if cfg.skills == "learned" and cfg.qualify_episodes:
         try:  # qualification compares every learned skill with its gait and may fall back to it
             OptionSet.hand_coded(**term)
@@ -52,6 +53,27 @@ def check_options(cfg: PipelineConfig) -> None:
                 f"skills with (and falls back to) refuse it: {exc}; fix the value or set "
                 "run.qualify_episodes=0"
             ) from None
+
+
+def _check_min_visits(cfg: PipelineConfig) -> None:
+    """``run.min_visits`` weighs learned agents against their gaits by the commanded levels:
+    it needs learned skills that observe them."""
+    if not cfg.min_visits:
+        return
+    if cfg.skills != "learned":
+        raise ConfigError(
+            f"run.min_visits = {cfg.min_visits} applies to learned skills, but run.skills = "
+            f"{cfg.skills!r}; set run.skills = 'learned' or run.min_visits = 0"
+        )
+    modes = {s: str(cfg.skill_config(s).observation) for s in SKILLS}
+    other = {s: m for s, m in modes.items() if m != "both"}
+    if other:
+        skill, mode = next(iter(other.items()))
+        raise ConfigError(
+            f"run.min_visits = {cfg.min_visits} follows the gaits by the commanded levels, but "
+            f"skill {skill} observes {mode!r}; set skill.observation = 'both' or "
+            "run.min_visits = 0"
+        )
 
 
 def _observation_modes(cfg: PipelineConfig) -> list[str]:
@@ -96,6 +118,7 @@ def freezable_config(
             raise
     fixed = replace_skill(cfg, observation="measured")
     check_skills_freezable(fixed)
+    _check_min_visits(fixed)  # min_visits needs the commanded levels that "measured" lacks
     if warn is not None:
         warn(
             "dexgrip: the skills' default observation cannot be frozen into options yet; "
