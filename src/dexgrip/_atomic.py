@@ -108,12 +108,13 @@ def read_format_json(
     path: Path,
     *,
     fmt: str,
-    version: int,
+    version: int | tuple[int, ...],
     what: str,
     error: type[Exception],
     fix: str = "",
 ) -> dict[str, Any]:
-    """A JSON object whose ``format`` is ``fmt`` and ``format_version`` is ``version``.
+    """A JSON object whose ``format`` is ``fmt`` and ``format_version`` is ``version`` (or one
+    of the versions given).
 
     Anything else raises ``error`` with one line naming ``path`` and ``what`` it should be
     (``fix``, e.g. ``"; delete it"``, is appended).
@@ -124,9 +125,11 @@ def read_format_json(
         raise error(f"{path}: corrupt {what} ({exc}){fix}") from exc
     if not isinstance(data, dict) or data.get("format") != fmt:
         raise error(f"{path}: not a dexgrip {what}{fix}")
-    if data.get("format_version") != version:
+    versions = version if isinstance(version, tuple) else (version,)
+    if data.get("format_version") not in versions:
+        readable = " or ".join(str(v) for v in versions)
         raise error(
             f"{path}: {what} format version {data.get('format_version')!r}, but this dexgrip "
-            f"({__version__}) reads version {version}{fix}"
+            f"({__version__}) reads version {readable}{fix}"
         )
     return data

@@ -3,6 +3,7 @@ policy of the commanded levels, and options that use them."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -185,7 +186,12 @@ def test_bad_min_visits_are_refused_with_the_reason() -> None:
 def test_min_visits_survives_a_manifest_round_trip(tmp_path: Path) -> None:
     options = list(OptionSet.hand_coded())
     options[5] = Option("rotate_right", _counted_agent(), observation="both", min_visits=4)
-    loaded = OptionSet.load(OptionSet(options).save(tmp_path / "opts"))
+    folder = OptionSet(options).save(tmp_path / "opts")
+    # a dexgrip that reads only version 1 would run the option greedily: it refuses version 2
+    assert json.loads((folder / "manifest.json").read_text())["format_version"] == 2
+    plain = OptionSet.hand_coded().save(tmp_path / "plain")
+    assert json.loads((plain / "manifest.json").read_text())["format_version"] == 1
+    loaded = OptionSet.load(folder)
     assert loaded[5].min_visits == 4 and loaded[5].improvement is not None
     assert all(
         o.min_visits == 0 and o.improvement is None for o in loaded if o.skill != "rotate_right"

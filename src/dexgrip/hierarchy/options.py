@@ -110,6 +110,9 @@ OFF_IN_OLD_MANIFESTS: dict[str, Any] = {
 }
 MANIFEST_FORMAT = "dexgrip.optionset"
 MANIFEST_VERSION = 1
+#: The version of a manifest with a ``min_visits`` option: a dexgrip that reads only version 1
+#: would run such an option greedily, so it refuses the folder instead.
+SAFE_MANIFEST_VERSION = 2
 
 #: The spaces every skill agent must have been trained on (SkillEnv, discrete observations).
 SKILL_OBSERVATION_SPACE = spaces.MultiDiscrete([N_LEVELS] * N_ACTORS)
@@ -493,7 +496,11 @@ class OptionSet(Sequence[Option]):
             entries.append(entry)
         manifest = {
             "format": MANIFEST_FORMAT,
-            "format_version": MANIFEST_VERSION,
+            "format_version": (
+                SAFE_MANIFEST_VERSION
+                if any(o.min_visits for o in self._options)
+                else MANIFEST_VERSION
+            ),
             "dexgrip_version": __version__,
             "options": entries,
         }
@@ -510,7 +517,7 @@ class OptionSet(Sequence[Option]):
         manifest = read_format_json(
             path,
             fmt=MANIFEST_FORMAT,
-            version=MANIFEST_VERSION,
+            version=(MANIFEST_VERSION, SAFE_MANIFEST_VERSION),
             what="manifest",
             error=OptionSetError,
         )
