@@ -70,6 +70,24 @@ def test_min_visits_reaches_the_learned_options_only() -> None:
     assert greedy["min_visits"] == 0
 
 
+def test_the_task_objective_brings_its_own_tuned_defaults() -> None:
+    cfg = resolve({"skill": {"rotate_x_pos": {"objective": "task", "alpha": 0.3}}})
+    task = cfg.skill_config("rotate_x_pos")
+    assert (task.objective, task.gamma, task.q_init, task.alpha) == ("task", 1.0, -100.0, 0.3)
+    assert task.seed == 1  # the run's seed plus the skill's index, as for every skill
+    other = cfg.skill_config("rotate_x_neg")
+    assert (other.objective, other.gamma, other.q_init) == ("skill", 0.95, 0.0)
+
+
+def test_lower_cannot_take_the_task_objective() -> None:
+    with pytest.raises(ConfigError, match=r"\[skill\]: skill lower cannot learn in the task"):
+        resolve({"skill": {"objective": "task"}})
+    cfg = resolve({"skill": {"objective": "task", "lower": {"objective": "skill"}}})
+    assert [cfg.skill_config(s).objective for s in ("lift", "lower")] == ["task", "skill"]
+    with pytest.raises(ConfigError, match="objective must be one of"):
+        resolve({"skill": {"objective": "episode"}})
+
+
 def test_the_quick_preset_is_a_config_and_its_layer_the_changed_keys() -> None:
     assert resolve(QUICK) == QUICK_CONFIG
     assert QUICK["orient"] == {"eval_episodes": 30}

@@ -339,6 +339,21 @@ def test_min_visits_needs_learned_skills_that_see_the_commanded_levels() -> None
         check_options(resolve({"run": {"min_visits": 3, "skills": "hand-coded"}}))
 
 
+def test_skills_that_learn_in_the_task_need_the_default_options_and_margins() -> None:
+    from dexgrip.training.config import ConfigError
+    from dexgrip.training.preflight import check_options
+
+    layer = {"skill": {"rotate_y_neg": {"objective": "task"}}}
+    check_options(resolve(layer))
+    with pytest.raises(
+        ConfigError, match=r"skill rotate_y_neg learns in the task.*option\.min_steps"
+    ):
+        check_options(resolve({**layer, "option": {"min_steps": 2}}))
+    with pytest.raises(ConfigError, match=r"sets orient\.margin;"):
+        check_options(resolve({**layer, "orient": {"margin": 3.0}}))
+    check_options(resolve({"option": {"min_steps": 2}}))  # no skill learns in the task
+
+
 @pytest.mark.parametrize("mode", ["measured", "commanded", "both"])
 def test_preflight_says_what_freezing_an_untrained_agent_does(mode: str, tmp_path: Path) -> None:
     """The pre-flight check builds no agent; its verdict must match a real freeze and load of
@@ -399,3 +414,5 @@ def test_skill_screen_compares_with_the_gait_on_the_same_starts() -> None:
     assert screen_skill(record(0.15, gait=0.15)) is None
     assert screen_skill(record(0.25, gait=0.15)) == {"drop_rate": 0.25, "gait_drop_rate": 0.15}
     assert screen_skill({}) is not None  # no evaluation at all: not tried
+    in_task = {**record(0.9), "config": {"objective": "task"}}
+    assert screen_skill(in_task) is None  # judged in the task only

@@ -385,9 +385,12 @@ class PipelineConfig:
         return self.randomize.physics_ranges()
 
     def skill_config(self, skill: str) -> SkillTrainingConfig:
-        """The :class:`SkillTrainingConfig` of ``skill``: tuned default + overrides + seed."""
-        data = default_config(skill).to_dict()
-        data.update({**self.skill, **self.per_skill.get(skill, {})})
+        """The :class:`SkillTrainingConfig` of ``skill``: the tuned defaults of its objective +
+        overrides + seed."""
+        given = {**self.skill, **self.per_skill.get(skill, {})}
+        objective = {"objective": given["objective"]} if "objective" in given else {}
+        data = default_config(skill, **objective).to_dict()
+        data.update(given)
         if data.get("max_actions") in (0, False):
             data["max_actions"] = None  # TOML has no null: 0 or false = episodes only
         data["seed"] = self.seed + SKILLS.index(skill)

@@ -71,7 +71,10 @@ def screen_skill(record: dict[str, Any]) -> dict[str, float] | None:
     """Why a trained skill (its ``skills/SKILL.json`` record) is not tried in context, or
     None: its evaluation dropped the ball in more than :data:`MAX_SKILL_DROP_RATE` of the
     episodes and more often than its gait on the same starts (``gait_metrics``; records
-    without it use the threshold alone)."""
+    without it use the threshold alone). A skill that learned in the task (``objective =
+    "task"``) is not screened: its own evaluation runs it past the option's end."""
+    if record.get("config", {}).get("objective") == "task":
+        return None
     drops = float(record.get("metrics", {}).get("drop_rate", 1.0))
     gait = record.get("gait_metrics")
     gait_drops = float(gait.get("drop_rate", 0.0)) if isinstance(gait, dict) else 0.0

@@ -16,6 +16,7 @@ from dexgrip.constants import SKILLS
 from dexgrip.hierarchy import Option, OptionSet, OptionSetError
 from dexgrip.hierarchy.options import SKILL_OBSERVATION_SPACES, SettingsOnlyPolicy
 from dexgrip.training.config import ConfigError, PipelineConfig, SkillOverrides
+from dexgrip.training.hierarchical import OrientTrainingConfig
 
 __all__ = ["check_options", "check_skills_freezable", "freezable_config"]
 
@@ -44,6 +45,7 @@ def check_options(cfg: PipelineConfig) -> None:
     except (TypeError, ValueError) as exc:
         raise ConfigError(f"{_given(cfg)}: {exc}; fix the value") from None
     _check_min_visits(cfg)
+    _check_in_task(cfg)
     if cfg.skills == "learned" and cfg.qualify_episodes:
         try:  # qualification compares every learned skill with its gait and may fall back to it
             OptionSet.hand_coded(**term)
@@ -73,6 +75,27 @@ def _check_min_visits(cfg: PipelineConfig) -> None:
             f"run.min_visits = {cfg.min_visits} follows the gaits by the commanded levels, but "
             f"skill {skill} observes {mode!r}; set skill.observation = 'both' or "
             "run.min_visits = 0"
+        )
+
+
+def _check_in_task(cfg: PipelineConfig) -> None:
+    """Skills that learn in the task (``objective = "task"``) learn as the options of the
+    default ``[option]`` and ``[orient]`` margins: a run that changes them would freeze them
+    into options other than the ones they learned as."""
+    if cfg.skills != "learned":
+        return
+    in_task = [s for s in SKILLS if cfg.skill_config(s).objective == "task"]
+    if not in_task:
+        return
+    defaults = OrientTrainingConfig().margins()
+    changed = [f"option.{k}" for k in cfg.option] + [
+        f"orient.{k}" for k, v in cfg.orient.margins().items() if v != defaults[k]
+    ]
+    if changed:
+        raise ConfigError(
+            f"skill {in_task[0]} learns in the task (objective = 'task') as the default option "
+            f"in the default task, but the run sets {', '.join(changed)}; leave them at their "
+            "defaults or set objective = 'skill'"
         )
 
 

@@ -22,11 +22,13 @@ from dexgrip.envs.observations import check_view
 from dexgrip.envs.skills import skill_spec
 from dexgrip.envs.starts import CHAIN_STEPS, MAX_CONTINUES, TASK_OPTIONS
 from dexgrip.registration import SKILL_TRAINING_MAX_EPISODE_STEPS
+from dexgrip.training.in_task import COST_TASKS, IN_TASK_SKILLS
 
 __all__ = [
     "ALGORITHMS",
     "DEFAULT_MAX_ACTIONS",
     "LAMBDA_ALGORITHMS",
+    "OBJECTIVES",
     "SkillTrainingConfig",
     "default_config",
 ]
@@ -43,6 +45,14 @@ LAMBDA_ALGORITHMS = ("QLambda", "SarsaLambda")
 DEFAULT_MAX_ACTIONS = 20_000
 #: Most actions per training episode (``max_steps``).
 MAX_EPISODE_STEPS = 100
+#: What a skill learns to do: ``"skill"`` (reward (1) with its shaping, on the varied starts)
+#: or ``"task"`` (as its option, inside the task, on the task's cost; :mod:`.in_task`).
+OBJECTIVES = ("skill", "task")
+#: ``q_init`` of the task objective: below any run's cost, so an untried action never looks
+#: better than a tried one (its rewards are all negative).
+TASK_Q_INIT = -100.0
+#: Most option runs of the task objective (``episodes``): the action budget ends it first.
+TASK_EPISODES = 100_000
 
 
 @dataclass(frozen=True)
@@ -97,6 +107,14 @@ class SkillTrainingConfig:
             the episode in which the agent's actions reach this (None = ``episodes`` only).
             Demonstrations are not counted. A budget in actions, not seconds, keeps the result
             independent of the machine and its load.
+        objective: ``"skill"`` (reward (1) with the shaping above, on the varied starts;
+            the paper's) or ``"task"``: the skill learns as the option it is frozen into,
+            inside the task among the gaits, paying -1 per low-level step and the task's
+            measured cost to go from where it hands over (:mod:`dexgrip.training.in_task`).
+            With ``"task"`` an episode is one run of the option, the demonstrations are runs
+            of the gait as that option, and the starts, shaping and ``max_steps`` keys do not
+            apply; ``lower`` cannot learn so.
+        cost_tasks: ``"task"`` only: tasks of the gaits' hierarchy that measure the cost to go.
         observation: what the agent sees: ``"measured"`` (the env's observation, the level
             nearest each measured actor position, as in the paper), ``"commanded"`` (the
             commanded levels, ``info["levels"]``) or ``"both"`` (24 levels). See
@@ -129,6 +147,8 @@ class SkillTrainingConfig:
     demo_alpha: float = 0.5
     pause_tiebreak: bool = True
     max_actions: int | None = None
+    objective: str = "skill"
+    cost_tasks: int = COST_TASKS
     observation: str = "measured"
     seed: int = 0
 
@@ -150,6 +170,8 @@ class SkillTrainingConfig:
             if not (isinstance(v, int | float) and math.isfinite(v) and 0.0 <= v <= 1.0):
                 raise ValueError(f"{name} must lie in [0, 1], got {v!r}")
         check_view(self.observation)
+        if self.objective not in OBJECTIVES:
+            raise ValueError(f"objective must be one of {OBJECTIVES}, got {self.objective!r}")
         if self.trace not in TRACE_KINDS:
             raise ValueError(f"trace must be one of {TRACE_KINDS}, got {self.trace!r}")
 
@@ -164,6 +186,7 @@ class SkillTrainingConfig:
             ("max_continues", 0, None),
             ("demo_episodes", 0, None),
             ("demo_sweeps", 0, None),
+            ("cost_tasks", 1, None),
         ):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | np.integer):
@@ -247,8 +270,16 @@ class SkillTrainingConfig:
 
 
 def default_config(skill: str, **overrides: Any) -> SkillTrainingConfig:
-    """Tuned defaults for ``skill`` (``docs/skill_learning.md``); ``overrides`` replace fields."""
+    """Tuned defaults for ``skill`` (``docs/skill_learning.md``) and its ``objective``
+    (``overrides``, default ``"skill"``); ``overrides`` replace fields."""
     kind = skill_spec(skill).kind
+    if overrides.get("objective") == "task":
+        if skill not in IN_TASK_SKILLS:
+            raise ValueError(
+                f"skill {skill} cannot learn in the task (objective='task'): it is chosen "
+                "there only at random, and each run costs a re-lift; use objective='skill'"
+            )
+        return _task_defaults(**overrides)
     base = SkillTrainingConfig(
         algorithm="QLambda",
         alpha=0.2,
@@ -274,4 +305,24 @@ def default_config(skill: str, **overrides: Any) -> SkillTrainingConfig:
         base = replace(base, max_steps=25)
     else:
         base = replace(base, grasp_bonus=3.0, task_prob=0.5)
+    return replace(base, **overrides)
+
+
+def _task_defaults(**overrides: Any) -> SkillTrainingConfig:
+    """The defaults of the task objective: undiscounted, pessimistic initial values."""
+    base = SkillTrainingConfig(
+        algorithm="QLambda",
+        alpha=0.2,
+        gamma=1.0,
+        epsilon=ExponentialDecay(0.2, 0.997, 0.02),
+        lam=0.8,
+        trace="replacing",
+        q_init=TASK_Q_INIT,
+        episodes=TASK_EPISODES,
+        demo_episodes=100,
+        demo_sweeps=3,
+        max_actions=DEFAULT_MAX_ACTIONS,
+        objective="task",
+        observation="both",
+    )
     return replace(base, **overrides)

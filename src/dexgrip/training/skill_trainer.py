@@ -25,10 +25,19 @@ from dexgrip._atomic import atomic_write_json
 from dexgrip.agents import TabularAgent, load_agent
 from dexgrip.envs.scripted import HandCodedSkill
 from dexgrip.envs.skills import skill_spec
+from dexgrip.hierarchy.options import SKILL_ACTION_SPACE, learned_defaults
 from dexgrip.training.demonstrations import (
     prefer_pause_on_ties,
     seed_from_dataset,
     seed_from_demonstrations,
+)
+from dexgrip.training.in_task import (
+    COST_SEED_OFFSET,
+    OptionLearner,
+    gait_in_task,
+    measure_cost_to_go,
+    run_in_task,
+    task_option_space,
 )
 from dexgrip.training.loop import Episodes, EpisodeStats, train
 from dexgrip.training.run_folder import atomic_write_csv
@@ -62,6 +71,10 @@ logger = logging.getLogger(__name__)
 SKILL_COLUMNS = ("episode", "return", "length", "reward_per_step")
 #: The gait demonstrations start from the config's seed plus this (apart from training's).
 DEMO_SEED_OFFSET = 7919
+#: ``objective="task"``: the tasks of the demonstrations and of training start from the
+#: config's seed plus these (apart from each other, qualification's and evaluation's).
+IN_TASK_DEMO_SEED_OFFSET = 30011
+IN_TASK_SEED_OFFSET = 104729
 #: Seconds between two looks at the workers' progress queue.
 POLL_S = 0.5
 #: Episodes per skill in the progress bar's running mean of reward per step.
@@ -70,6 +83,13 @@ PROGRESS_WINDOW = 25
 
 def make_agent(env: gym.Env, config: SkillTrainingConfig) -> TabularAgent:
     """A fresh agent of ``config.algorithm`` for ``env``'s spaces."""
+    return agent_for_spaces(env.observation_space, env.action_space, config)
+
+
+def agent_for_spaces(
+    observation_space: gym.Space, action_space: gym.Space, config: SkillTrainingConfig
+) -> TabularAgent:
+    """A fresh agent of ``config.algorithm`` for these spaces."""
     cls = ALGORITHMS[config.algorithm]
     kw: dict[str, Any] = {
         "alpha": config.alpha,
@@ -80,7 +100,7 @@ def make_agent(env: gym.Env, config: SkillTrainingConfig) -> TabularAgent:
     }
     if config.algorithm in LAMBDA_ALGORITHMS:
         kw.update(lam=config.lam, trace=config.trace)
-    return cls(env.observation_space, env.action_space, **kw)
+    return cls(observation_space, action_space, **kw)
 
 
 @dataclass
@@ -97,6 +117,8 @@ class SkillResult:
     """Low-level actions taken in training (demonstrations included; starts excluded)."""
     demo: dict[str, float] = field(default_factory=dict)
     path: Path | None = None
+    cost_to_go: dict[str, Any] | None = None
+    """``objective="task"``: the cost to go it learned against (:meth:`CostToGo.to_dict`)."""
 
 
 def _seed_demonstrations(
@@ -149,6 +171,13 @@ def train_skill(
     """
     skill_spec(skill)
     cfg = default_config(skill) if config is None else config
+    if cfg.objective == "task":
+        if env_kwargs:
+            raise ValueError(
+                f"objective='task' learns in the default task, which takes no env_kwargs "
+                f"(got {sorted(env_kwargs)}); leave them out or use objective='skill'"
+            )
+        return _train_in_task(skill, cfg, callback)
     env = make_skill_env(skill, **cfg.env_kwargs(), env_kwargs=env_kwargs)
     agent = make_agent(env, cfg)
     agent.labels["skill"] = skill  # saved with it: an option set checks it is used for this skill
@@ -165,6 +194,49 @@ def train_skill(
     return SkillResult(skill, agent, res, wall, cfg, env_steps=steps, demo=demo)
 
 
+def _train_in_task(
+    skill: str,
+    cfg: SkillTrainingConfig,
+    callback: Callable[[EpisodeStats], bool | None] | None,
+) -> SkillResult:
+    """Train ``skill`` as its option inside the task (``cfg.objective == "task"``)."""
+    agent = agent_for_spaces(task_option_space(cfg.observation), SKILL_ACTION_SPACE, cfg)
+    agent.labels["skill"] = skill
+    option = {**learned_defaults(skill), "observation": cfg.observation}
+    t0 = time.perf_counter()
+    cost = measure_cost_to_go(cfg.cost_tasks, seed=cfg.seed + COST_SEED_OFFSET)
+    demo: dict[str, float] = {}
+    if cfg.demo_episodes:
+        demo = gait_in_task(
+            skill,
+            agent,
+            cost,
+            cfg.demo_episodes,
+            sweeps=cfg.demo_sweeps,
+            alpha=cfg.demo_alpha,
+            seed=cfg.seed + IN_TASK_DEMO_SEED_OFFSET,
+            option_kwargs=option,
+        )
+    runs = run_in_task(
+        skill,
+        OptionLearner(agent),
+        cost,
+        runs=cfg.episodes,
+        max_actions=cfg.max_actions,
+        seed=cfg.seed + IN_TASK_SEED_OFFSET,
+        option_kwargs=option,
+        callback=callback,
+    )
+    if cfg.pause_tiebreak:
+        prefer_pause_on_ties(agent)
+    wall = time.perf_counter() - t0
+    episodes = Episodes.from_lists([r.return_ for r in runs], [r.length for r in runs])
+    steps = int(episodes.lengths.sum()) + int(demo.get("transitions", 0))
+    result = SkillResult(skill, agent, episodes, wall, cfg, env_steps=steps, demo=demo)
+    result.cost_to_go = cost.to_dict()
+    return result
+
+
 def skill_record(result: SkillResult, **extra: Any) -> dict[str, Any]:
     """The JSON record of a trained skill: config, episodes, cost; ``extra`` keys inserted
     after ``wall_seconds`` (evaluation results and their cost)."""
@@ -177,6 +249,7 @@ def skill_record(result: SkillResult, **extra: Any) -> dict[str, Any]:
         **timing,
         "env_steps": result.env_steps,
         "demo": result.demo,
+        **({} if result.cost_to_go is None else {"cost_to_go": result.cost_to_go}),
         **extra,
     }
 
