@@ -135,6 +135,18 @@ def test_train_skill(tmp_path: Path, run_dir: Path, cli_error: Callable[[list[st
     assert main([*argv, "--height", "24", "--out", gif]) == 0
 
 
+def test_train_skill_in_the_task(tmp_path: Path, cli_error: Callable[[list[str]], str]) -> None:
+    out = tmp_path / "in_task"
+    argv = ["train-skill", "rotate_y_pos", "--max-actions", "20", "--eval-episodes", "1"]
+    argv += ["--set", 'objective="task"', "--set", "demo_episodes=2", "--set", "cost_tasks=2"]
+    assert main([*argv, "--quiet", "--out", str(out)]) == 0  # lower's refusal is not this skill's
+    rec = json.loads((out / "rotate_y_pos.json").read_text())
+    assert rec["config"]["objective"] == "task" and rec["config"]["gamma"] == 1.0
+    assert len(rec["cost_to_go"]["costs"]) == 33 and rec["env_steps"] >= 20
+    line = cli_error(["train-skill", "lower", "--set", 'objective="task"', "--quiet"])
+    assert "skill lower cannot learn in the task" in line
+
+
 def test_sweep_orient(tmp_path: Path) -> None:
     out = tmp_path / "sw"
     argv = ["sweep", "--orient", "--grid", "alpha=0.2,0.5", "--episodes", "1"]

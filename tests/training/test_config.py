@@ -86,6 +86,8 @@ def test_lower_cannot_take_the_task_objective() -> None:
     assert [cfg.skill_config(s).objective for s in ("lift", "lower")] == ["task", "skill"]
     with pytest.raises(ConfigError, match="objective must be one of"):
         resolve({"skill": {"objective": "episode"}})
+    with pytest.raises(ConfigError, match="set demo_dataset to None"):
+        resolve({"skill": {"rotate_x_pos": {"objective": "task", "demo_dataset": "gaits"}}})
 
 
 def test_the_quick_preset_is_a_config_and_its_layer_the_changed_keys() -> None:

@@ -72,6 +72,18 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
 # adds 0.6 s to every ``dexgrip`` call, ``--help`` included (python -X importtime, 2 cores).
 
 
+def _for_skill(table: dict, skill: str) -> dict:
+    """A ``[skill]`` table with its keys for every skill moved into ``[skill.SKILL]`` (whose
+    own keys win): ``train-skill`` configures one skill, so a value that another skill
+    refuses (``objective = "task"`` for ``lower``) must not stop it."""
+    from dexgrip.constants import SKILLS
+
+    shared = {k: v for k, v in table.items() if k not in SKILLS}
+    own = {k: v for k, v in table.items() if k in SKILLS}
+    own[skill] = {**shared, **own.get(skill, {})}
+    return own
+
+
 def _skill_config(args: argparse.Namespace) -> Any:
     """The skill's config from its defaults, ``--config``, ``--set`` and the flags."""
     from dexgrip.training.config import load_toml, merge, parse_set, resolve
@@ -87,8 +99,9 @@ def _skill_config(args: argparse.Namespace) -> Any:
         flags["episodes"] = args.episodes
     if args.max_actions is not None:
         flags["max_actions"] = args.max_actions
-    sets = parse_set([f"skill.{s}" for s in args.set or []])
-    layer = merge(merge(layer, {"skill": flags}), sets)
+    layer = {**layer, "skill": _for_skill(layer.get("skill", {}), args.skill)}
+    sets = parse_set([f"skill.{args.skill}.{s}" for s in args.set or []])
+    layer = merge(merge(layer, {"skill": {args.skill: flags}}), sets)
     if args.seed is not None:
         layer = merge(layer, {"run": {"seed": args.seed}})
     cfg = resolve(layer, source=str(args.config or "flags"))

@@ -172,6 +172,11 @@ class SkillTrainingConfig:
         check_view(self.observation)
         if self.objective not in OBJECTIVES:
             raise ValueError(f"objective must be one of {OBJECTIVES}, got {self.objective!r}")
+        if self.objective == "task" and self.demo_dataset is not None:
+            raise ValueError(
+                "objective='task' demonstrates the gait as the option in the task; a dataset "
+                f"({self.demo_dataset!r}) holds skill episodes: set demo_dataset to None"
+            )
         if self.trace not in TRACE_KINDS:
             raise ValueError(f"trace must be one of {TRACE_KINDS}, got {self.trace!r}")
 
