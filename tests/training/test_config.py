@@ -90,6 +90,19 @@ def test_lower_cannot_take_the_task_objective() -> None:
         resolve({"skill": {"rotate_x_pos": {"objective": "task", "demo_dataset": "gaits"}}})
 
 
+def test_the_in_task_example_config_resolves() -> None:
+    from pathlib import Path
+
+    from dexgrip.constants import SKILLS
+    from dexgrip.training.config import load_toml
+
+    path = Path(__file__).resolve().parents[2] / "examples" / "in_task.toml"
+    cfg = resolve(load_toml(path), source=str(path))
+    objectives = {s: cfg.skill_config(s).objective for s in SKILLS}
+    assert objectives == {s: "skill" if s == "lower" else "task" for s in SKILLS}
+    assert cfg.min_visits == 3
+
+
 def test_the_quick_preset_is_a_config_and_its_layer_the_changed_keys() -> None:
     assert resolve(QUICK) == QUICK_CONFIG
     assert QUICK["orient"] == {"eval_episodes": 30}
