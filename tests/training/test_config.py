@@ -88,6 +88,10 @@ def test_lower_cannot_take_the_task_objective() -> None:
         resolve({"skill": {"objective": "episode"}})
     with pytest.raises(ConfigError, match="set demo_dataset to None"):
         resolve({"skill": {"rotate_x_pos": {"objective": "task", "demo_dataset": "gaits"}}})
+    with pytest.raises(ConfigError, match="does not train with max_steps, grasp_bonus;"):
+        resolve({"skill": {"grasp_bonus": 2.0, "max_steps": 30, "lift": {"objective": "task"}}})
+    with pytest.raises(ConfigError, match="not observation='commanded'; set observation='both'"):
+        resolve({"skill": {"lift": {"objective": "task", "observation": "commanded"}}})
 
 
 def test_the_in_task_example_config_resolves() -> None:

@@ -38,14 +38,14 @@ def _flat_cost(value: float = 10.0, failed: float = 500.0) -> CostToGo:
     return CostToGo(np.full(N_STATES, value), np.ones(N_STATES, dtype=np.int64), failed)
 
 
-def test_the_cost_to_go_is_zero_at_the_goal_and_the_failed_cost_for_a_drop_or_a_lost_task() -> None:
+def test_the_cost_to_go_is_zero_at_the_goal_and_a_failed_task_for_a_drop_or_a_lost_ball() -> None:
     costs = np.arange(N_STATES, dtype=float)
     cost = CostToGo(costs, np.ones(N_STATES, dtype=np.int64), 400.0)
-    assert cost.after(7, success=False, failed=False) == 7.0
-    assert cost.after(7, success=True, failed=False) == 0.0
-    assert cost.after(7, success=False, failed=True) == 400.0
+    assert cost.after(7, success=False, lost=False) == 7.0
+    assert cost.after(7, success=True, lost=False) == 0.0
+    assert cost.after(7, success=False, lost=True) == 400.0
     # a drop costs a failed task, whatever state it hands over
-    assert cost.after(7, success=False, failed=False, dropped=True) == 400.0
+    assert cost.after(7, success=False, lost=False, dropped=True) == 400.0
 
 
 def test_a_state_no_task_passed_gets_the_largest_cost_of_its_height() -> None:

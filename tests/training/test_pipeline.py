@@ -346,12 +346,13 @@ def test_skills_that_learn_in_the_task_need_the_default_options_and_margins() ->
     layer = {"skill": {"rotate_y_neg": {"objective": "task"}}}
     check_options(resolve(layer))
     with pytest.raises(
-        ConfigError, match=r"skill rotate_y_neg learns in the task.*option\.min_steps"
+        ConfigError, match=r"skill rotate_y_neg learns in the task.*changes option\.min_steps"
     ):
         check_options(resolve({**layer, "option": {"min_steps": 2}}))
-    with pytest.raises(ConfigError, match=r"sets orient\.margin;"):
+    with pytest.raises(ConfigError, match=r"changes orient\.margin;"):
         check_options(resolve({**layer, "orient": {"margin": 3.0}}))
     check_options(resolve({"option": {"min_steps": 2}}))  # no skill learns in the task
+    check_options(resolve({**layer, "option": {"home_at_end": True}}))  # the default value
 
 
 @pytest.mark.parametrize("mode", ["measured", "commanded", "both"])

@@ -72,16 +72,18 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
 # adds 0.6 s to every ``dexgrip`` call, ``--help`` included (python -X importtime, 2 cores).
 
 
-def _for_skill(table: dict, skill: str) -> dict:
-    """A ``[skill]`` table with its keys for every skill moved into ``[skill.SKILL]`` (whose
-    own keys win): ``train-skill`` configures one skill, so a value that another skill
-    refuses (``objective = "task"`` for ``lower``) must not stop it."""
+def _for_skill(table: dict[str, Any], skill: str) -> dict[str, Any]:
+    """A ``[skill]`` table for ``skill`` alone: its keys for every skill moved into
+    ``[skill.SKILL]`` (whose own keys win), the other skills' tables dropped (unchanged if a
+    skill's entry is not a table, for the config's own error). ``train-skill``
+    trains one skill, so a value that another skill refuses (``objective = "task"`` for
+    ``lower``) must not stop it."""
     from dexgrip.constants import SKILLS
 
+    if any(k in SKILLS and not isinstance(v, dict) for k, v in table.items()):
+        return table  # the config names the value that is not a table
     shared = {k: v for k, v in table.items() if k not in SKILLS}
-    own = {k: v for k, v in table.items() if k in SKILLS}
-    own[skill] = {**shared, **own.get(skill, {})}
-    return own
+    return {skill: {**shared, **table.get(skill, {})}}
 
 
 def _skill_config(args: argparse.Namespace) -> Any:
@@ -99,9 +101,9 @@ def _skill_config(args: argparse.Namespace) -> Any:
         flags["episodes"] = args.episodes
     if args.max_actions is not None:
         flags["max_actions"] = args.max_actions
-    layer = {**layer, "skill": _for_skill(layer.get("skill", {}), args.skill)}
-    sets = parse_set([f"skill.{args.skill}.{s}" for s in args.set or []])
-    layer = merge(merge(layer, {"skill": {args.skill: flags}}), sets)
+    sets = parse_set([f"skill.{s}" for s in args.set or []])
+    layer = merge(merge(layer, {"skill": flags}), sets)
+    layer["skill"] = _for_skill(layer.get("skill", {}), args.skill)
     if args.seed is not None:
         layer = merge(layer, {"run": {"seed": args.seed}})
     cfg = resolve(layer, source=str(args.config or "flags"))

@@ -42,7 +42,11 @@ from dexgrip.hierarchy.options import (
     option_overrides,
 )
 from dexgrip.training.hierarchical import OrientTrainingConfig
-from dexgrip.training.skill_config import SkillTrainingConfig, default_config
+from dexgrip.training.skill_config import (
+    SKILL_OBJECTIVE_KEYS,
+    SkillTrainingConfig,
+    default_config,
+)
 
 __all__ = [
     "QUICK",
@@ -389,6 +393,14 @@ class PipelineConfig:
         overrides + seed."""
         given = {**self.skill, **self.per_skill.get(skill, {})}
         objective = {"objective": given["objective"]} if "objective" in given else {}
+        if objective.get("objective") == "task":
+            ignored = [k for k in SKILL_OBJECTIVE_KEYS if k in given]
+            if ignored:
+                raise ValueError(
+                    f"skill {skill} learns in the task (objective = 'task'), which does not "
+                    f"train with {', '.join(ignored)}; set them in the [skill.SKILL] tables of "
+                    "the skills that learn the skill objective"
+                )
         data = default_config(skill, **objective).to_dict()
         data.update(given)
         if data.get("max_actions") in (0, False):

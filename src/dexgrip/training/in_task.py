@@ -13,10 +13,8 @@ the option is one episode of the agent:
 - it pays -1 per low-level step, and at its end minus the task's cost to go from the state it
   hands over (:class:`CostToGo`): the remaining low-level actions of the gaits' hierarchy from
   there under the rule policy, measured (:func:`measure_cost_to_go`). A run that drops the
-  ball, or a task that fails (the ball lost from the hand, or the time limit), costs
-  :attr:`CostToGo.failed_cost`. In the simulation a dropped ball lands on the seat and is
-  cheap to lift again; priced at that, options learn to drop it on purpose where the target
-  lies badly (``docs/skill_learning.md``). On the gripper a falling ball may miss the seat.
+  ball, or loses it from the hand, costs a failed task (:attr:`CostToGo.failed_cost`): on the
+  gripper a falling ball may miss the seat, and the task's targets count drops apart.
 
 The sum of an episode's rewards is minus the option's low-level steps and the cost to go of
 its end: the task's actions from the hand-over, which the option controls. Demonstrations are
@@ -38,11 +36,16 @@ from dexgrip.constants import SKILLS
 from dexgrip.envs.observations import agent_observation_space
 from dexgrip.envs.scripted import HandCodedSkill
 from dexgrip.hierarchy import Option, OptionSet, hand_coded_option
-from dexgrip.hierarchy.observation import N_STATES
-from dexgrip.hierarchy.options import SKILL_OBSERVATION_SPACE, learned_defaults
+from dexgrip.hierarchy.observation import HEIGHT_STATES, N_STATES
+from dexgrip.hierarchy.options import (
+    SKILL_OBSERVATION_SPACE,
+    SettingsOnlyPolicy,
+    learned_defaults,
+)
 from dexgrip.hierarchy.rule import ExploringRulePolicy, QuadrantRulePolicy
 from dexgrip.training.demonstrations import Transition, replay_backwards
 from dexgrip.training.loop import EpisodeStats
+from dexgrip.training.skill_config import COST_TASKS, IN_TASK_SKILLS
 from dexgrip.training.skill_training_env import TASK_EXPLORE
 
 __all__ = [
@@ -55,18 +58,13 @@ __all__ = [
     "gait_in_task",
     "measure_cost_to_go",
     "run_in_task",
+    "task_option_kwargs",
+    "task_option_settings",
     "task_option_space",
 ]
 
-#: Tasks of the gaits' hierarchy that measure the cost to go.
-COST_TASKS = 300
-#: The skills that can learn in the task. ``lower`` is chosen there only at random, and every
-#: run of it costs a re-lift: its task objective is not to lower.
-IN_TASK_SKILLS = tuple(s for s in SKILLS if s != "lower")
 #: The cost to go's seed is the training seed plus this (apart from the training tasks').
 COST_SEED_OFFSET = 15485863
-#: High-level actions of a task without a registered time limit.
-DEFAULT_TASK_LIMIT = 50
 
 
 @dataclass(frozen=True)
@@ -75,21 +73,22 @@ class CostToGo:
 
     Attributes:
         costs: per high-level state (``Discrete(33)`` index), the mean remaining low-level
-            actions of the tasks that passed it between two options; a state no task passed
-            gets the largest cost of the states with its height.
+            actions of the tasks that passed it between two options, plus ``failed_cost``
+            for a task that ended unsolved; a state no task passed gets the largest cost of
+            the states with its height.
         visits: per state, how many option boundaries measured it.
-        failed_cost: the cost of a task that fails (the ball lost from the hand, or the time
-            limit): the time limit's high-level actions times the mean option's low-level steps.
+        failed_cost: the cost of a failed task: the time limit's high-level actions times
+            the mean low-level steps per high-level action.
     """
 
     costs: np.ndarray
     visits: np.ndarray
     failed_cost: float
 
-    def after(self, state: int, *, success: bool, failed: bool, dropped: bool = False) -> float:
+    def after(self, state: int, *, success: bool, lost: bool, dropped: bool = False) -> float:
         """The cost to go after an option that handed over ``state`` (``dropped``: the ball
-        fell in the option's run; ``failed``: the task ended unsolved)."""
-        if dropped or failed:
+        fell in the option's run; ``lost``: it left the hand and ended the task)."""
+        if dropped or lost:
             return self.failed_cost
         if success:
             return 0.0
@@ -107,25 +106,23 @@ class CostToGo:
 def fill_unvisited(sums: np.ndarray, visits: np.ndarray) -> np.ndarray:
     """Mean cost per state; unvisited states get the largest mean of their height's states."""
     costs = np.divide(sums, visits, out=np.zeros_like(sums), where=visits > 0)
-    per_height = costs.reshape(3, -1)
-    seen = visits.reshape(3, -1) > 0
+    per_height = costs.reshape(len(HEIGHT_STATES), -1)
+    seen = visits.reshape(len(HEIGHT_STATES), -1) > 0
     for h in range(per_height.shape[0]):
         fill = per_height[h][seen[h]].max() if seen[h].any() else costs[visits > 0].max()
         per_height[h][~seen[h]] = fill
     return per_height.reshape(-1)
 
 
-def measure_cost_to_go(
-    tasks: int = COST_TASKS, *, seed: int, env_kwargs: dict[str, Any] | None = None
-) -> CostToGo:
+def measure_cost_to_go(tasks: int = COST_TASKS, *, seed: int) -> CostToGo:
     """:class:`CostToGo` of the gaits' hierarchy under the rule policy, from ``tasks`` tasks
-    of ``dexgrip/Orient-v0`` (``start="mixed"``: half from the seat, half held; ``env_kwargs``:
-    its other arguments), the first seeded with ``seed``."""
+    of ``dexgrip/Orient-v0`` (``start="mixed"``: half from the seat, half held), the first
+    seeded with ``seed``."""
     if tasks < 1:
         raise ValueError(f"tasks must be >= 1, got {tasks}")
-    kwargs = {**dict(env_kwargs or {}), "start": "mixed"}
-    env = gym.make("dexgrip/Orient-v0", options=OptionSet.hand_coded(), **kwargs)
-    limit = env.spec.max_episode_steps if env.spec is not None else None
+    env = gym.make("dexgrip/Orient-v0", options=OptionSet.hand_coded(), start="mixed")
+    assert env.spec is not None and env.spec.max_episode_steps is not None  # registered
+    limit = env.spec.max_episode_steps
     rule = QuadrantRulePolicy()
     passed: list[tuple[int, int, bool]] = []  # (state, remaining low-level steps, solved)
     options, option_steps = 0, 0
@@ -143,12 +140,23 @@ def measure_cost_to_go(
             passed.extend((state, total - steps, solved) for state, steps in boundaries)
     finally:
         env.close()
-    failed = float((limit or DEFAULT_TASK_LIMIT) * option_steps / max(options, 1))
+    failed = float(limit * option_steps / max(options, 1))
     sums, visits = np.zeros(N_STATES), np.zeros(N_STATES)
     for state, remaining, solved in passed:
         sums[state] += remaining + (0.0 if solved else failed)
         visits[state] += 1
     return CostToGo(fill_unvisited(sums, visits), visits.astype(np.int64), failed)
+
+
+def task_option_kwargs(skill: str, observation: str) -> dict[str, Any]:
+    """The settings of the option that ``skill`` learns as: ``learned_defaults`` and its
+    ``observation`` mode."""
+    return {**learned_defaults(skill), "observation": observation}
+
+
+def task_option_settings(skill: str, observation: str) -> dict[str, Any]:
+    """:meth:`Option.settings` of that option."""
+    return Option(skill, SettingsOnlyPolicy(), **task_option_kwargs(skill, observation)).settings()
 
 
 def task_option_space(observation: str) -> gym.Space:
@@ -205,8 +213,9 @@ class OptionLearner:
         return int(action)
 
     def finish(self, duration: int, cost_to_go: float) -> EpisodeStats:
-        """End the run: its last step pays -1 and the ``duration - actions`` pauses and homing
-        steps after it, then ``cost_to_go``. Returns the run's stats (return, policy actions)."""
+        """End the run: its last step pays -1, the ``duration - actions`` low-level steps that
+        were not the policy's (settling pauses, homing), and ``cost_to_go``. Returns the run's
+        stats (return, policy actions)."""
         final = -1.0 - (duration - self._acted) - cost_to_go
         if self.gait is not None:
             assert self._last is not None
@@ -238,7 +247,6 @@ def run_in_task(
     max_actions: int | None,
     seed: int,
     option_kwargs: dict[str, Any] | None = None,
-    env_kwargs: dict[str, Any] | None = None,
     callback: Callable[[EpisodeStats], bool | None] | None = None,
 ) -> list[EpisodeStats]:
     """Tasks of ``dexgrip/Orient-v0`` (the first seeded with ``seed``) in which ``learner``
@@ -250,9 +258,7 @@ def run_in_task(
             f"skill {skill!r} cannot learn in the task; choose one of {IN_TASK_SKILLS}"
         )
     kwargs = learned_defaults(skill) if option_kwargs is None else dict(option_kwargs)
-    env = gym.make(
-        "dexgrip/Orient-v0", options=_options(skill, learner, kwargs), **(env_kwargs or {})
-    )
+    env = gym.make("dexgrip/Orient-v0", options=_options(skill, learner, kwargs))
     policy = ExploringRulePolicy(TASK_EXPLORE, seed + 1)  # as in task starts and qualification
     stats: list[EpisodeStats] = []
     actions, first = 0, True
@@ -268,9 +274,9 @@ def run_in_task(
                 done = bool(term or trunc)
                 if not learner.running:
                     continue
-                failed = done and not info["success"]
+                lost = bool(term) and not info["success"]  # a time limit is not the option's
                 end = cost.after(
-                    int(obs), success=info["success"], failed=failed, dropped=info["dropped"]
+                    int(obs), success=info["success"], lost=lost, dropped=info["dropped"]
                 )
                 run = learner.finish(info["duration"], end)
                 run = EpisodeStats(len(stats), run.return_, run.length, True)
@@ -298,7 +304,6 @@ def gait_in_task(
     alpha: float,
     seed: int,
     option_kwargs: dict[str, Any] | None = None,
-    env_kwargs: dict[str, Any] | None = None,
 ) -> dict[str, float]:
     """Seed ``agent`` with ``runs`` runs of ``skill``'s gait played as the learning option in
     the task, replayed ``sweeps`` times backwards (:func:`replay_backwards`)."""
@@ -311,7 +316,6 @@ def gait_in_task(
         max_actions=None,
         seed=seed,
         option_kwargs=option_kwargs,
-        env_kwargs=env_kwargs,
     )
     replay_backwards(agent, learner.demonstrations, sweeps=sweeps, alpha=alpha)
     return {

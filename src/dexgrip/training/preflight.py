@@ -17,6 +17,7 @@ from dexgrip.hierarchy import Option, OptionSet, OptionSetError
 from dexgrip.hierarchy.options import SKILL_OBSERVATION_SPACES, SettingsOnlyPolicy
 from dexgrip.training.config import ConfigError, PipelineConfig, SkillOverrides
 from dexgrip.training.hierarchical import OrientTrainingConfig
+from dexgrip.training.in_task import task_option_settings
 
 __all__ = ["check_options", "check_skills_freezable", "freezable_config"]
 
@@ -79,24 +80,27 @@ def _check_min_visits(cfg: PipelineConfig) -> None:
 
 
 def _check_in_task(cfg: PipelineConfig) -> None:
-    """Skills that learn in the task (``objective = "task"``) learn as the options of the
-    default ``[option]`` and ``[orient]`` margins: a run that changes them would freeze them
-    into options other than the ones they learned as."""
+    """Skills that learn in the task (``objective = "task"``) learn as the options that
+    ``learned_defaults`` makes, in the task of the default ``[orient]`` margins: a run that
+    freezes them into other options, or judges them in another task, is refused."""
     if cfg.skills != "learned":
         return
-    in_task = [s for s in SKILLS if cfg.skill_config(s).objective == "task"]
-    if not in_task:
-        return
-    defaults = OrientTrainingConfig().margins()
-    changed = [f"option.{k}" for k in cfg.option] + [
-        f"orient.{k}" for k, v in cfg.orient.margins().items() if v != defaults[k]
-    ]
-    if changed:
-        raise ConfigError(
-            f"skill {in_task[0]} learns in the task (objective = 'task') as the default option "
-            f"in the default task, but the run sets {', '.join(changed)}; leave them at their "
-            "defaults or set objective = 'skill'"
-        )
+    for skill in SKILLS:
+        scfg = cfg.skill_config(skill)
+        if scfg.objective != "task":
+            continue
+        trained = task_option_settings(skill, scfg.observation)
+        kwargs = {**cfg.learned_option_kwargs(skill), "min_visits": 0}
+        frozen = Option(skill, SettingsOnlyPolicy(), **kwargs).settings()
+        changed = [f"option.{k}" for k in frozen if frozen[k] != trained[k]]
+        defaults = OrientTrainingConfig().margins()
+        changed += [f"orient.{k}" for k, v in cfg.orient.margins().items() if v != defaults[k]]
+        if changed:
+            raise ConfigError(
+                f"skill {skill} learns in the task (objective = 'task') as the default option "
+                f"in the default task, but the run changes {', '.join(changed)}; leave them at "
+                "their defaults or set objective = 'skill'"
+            )
 
 
 def _observation_modes(cfg: PipelineConfig) -> list[str]:

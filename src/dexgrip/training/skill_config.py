@@ -18,17 +18,21 @@ from dexgrip.agents.schedules import (
     schedule_from_dict,
 )
 from dexgrip.agents.tabular import TRACE_KINDS
-from dexgrip.envs.observations import check_view
+from dexgrip.constants import SKILLS
+from dexgrip.envs.observations import OPTION_VIEWS, check_view
 from dexgrip.envs.skills import skill_spec
 from dexgrip.envs.starts import CHAIN_STEPS, MAX_CONTINUES, TASK_OPTIONS
 from dexgrip.registration import SKILL_TRAINING_MAX_EPISODE_STEPS
-from dexgrip.training.in_task import COST_TASKS, IN_TASK_SKILLS
 
 __all__ = [
     "ALGORITHMS",
+    "COST_TASKS",
     "DEFAULT_MAX_ACTIONS",
+    "IN_TASK_SKILLS",
     "LAMBDA_ALGORITHMS",
     "OBJECTIVES",
+    "SKILL_OBJECTIVE_KEYS",
+    "TASK_DEFAULTS",
     "SkillTrainingConfig",
     "default_config",
 ]
@@ -48,11 +52,31 @@ MAX_EPISODE_STEPS = 100
 #: What a skill learns to do: ``"skill"`` (reward (1) with its shaping, on the varied starts)
 #: or ``"task"`` (as its option, inside the task, on the task's cost; :mod:`.in_task`).
 OBJECTIVES = ("skill", "task")
-#: ``q_init`` of the task objective: below any run's cost, so an untried action never looks
-#: better than a tried one (its rewards are all negative).
-TASK_Q_INIT = -100.0
-#: Most option runs of the task objective (``episodes``): the action budget ends it first.
-TASK_EPISODES = 100_000
+#: The skills that can learn in the task. ``lower`` is chosen there only at random, and every
+#: run of it costs a re-lift: its task objective is not to lower.
+IN_TASK_SKILLS = tuple(s for s in SKILLS if s != "lower")
+#: Tasks of the gaits' hierarchy that measure the cost to go (``cost_tasks``).
+COST_TASKS = 300
+#: The keys of the skill objective (its starts, shaping and training episode length), which
+#: the task objective does not train with.
+SKILL_OBJECTIVE_KEYS = (
+    "max_steps",
+    "warmup_steps",
+    "chain_prob",
+    "chain_steps",
+    "task_prob",
+    "task_options",
+    "continue_prob",
+    "max_continues",
+    "drop_penalty",
+    "progress_clip",
+    "grasp_bonus",
+)
+#: What the task objective changes in a skill's defaults: undiscounted costs in actions; a
+#: ``q_init`` below the value of a run that the gaits' hierarchy then finishes, so an untried
+#: action looks worse than the gait's there (but better than one that dropped the ball, which
+#: costs a failed task); as many runs as the action budget allows.
+TASK_DEFAULTS: dict[str, Any] = {"gamma": 1.0, "q_init": -100.0, "episodes": 100_000}
 
 
 @dataclass(frozen=True)
@@ -112,8 +136,8 @@ class SkillTrainingConfig:
             inside the task among the gaits, paying -1 per low-level step and the task's
             measured cost to go from where it hands over (:mod:`dexgrip.training.in_task`).
             With ``"task"`` an episode is one run of the option, the demonstrations are runs
-            of the gait as that option, and the starts, shaping and ``max_steps`` keys do not
-            apply; ``lower`` cannot learn so.
+            of the gait as that option, and the keys of :data:`SKILL_OBJECTIVE_KEYS` set only
+            the skill's own evaluation; ``lower`` cannot learn so.
         cost_tasks: ``"task"`` only: tasks of the gaits' hierarchy that measure the cost to go.
         observation: what the agent sees: ``"measured"`` (the env's observation, the level
             nearest each measured actor position, as in the paper), ``"commanded"`` (the
@@ -176,6 +200,11 @@ class SkillTrainingConfig:
             raise ValueError(
                 "objective='task' demonstrates the gait as the option in the task; a dataset "
                 f"({self.demo_dataset!r}) holds skill episodes: set demo_dataset to None"
+            )
+        if self.objective == "task" and self.observation not in OPTION_VIEWS:
+            raise ValueError(
+                f"objective='task' learns as an option, which sees {OPTION_VIEWS}, not "
+                f"observation={self.observation!r}; set observation='both'"
             )
         if self.trace not in TRACE_KINDS:
             raise ValueError(f"trace must be one of {TRACE_KINDS}, got {self.trace!r}")
@@ -276,15 +305,16 @@ class SkillTrainingConfig:
 
 def default_config(skill: str, **overrides: Any) -> SkillTrainingConfig:
     """Tuned defaults for ``skill`` (``docs/skill_learning.md``) and its ``objective``
-    (``overrides``, default ``"skill"``); ``overrides`` replace fields."""
+    (``overrides``, default ``"skill"``; ``"task"`` changes :data:`TASK_DEFAULTS`);
+    ``overrides`` replace fields."""
     kind = skill_spec(skill).kind
-    if overrides.get("objective") == "task":
-        if skill not in IN_TASK_SKILLS:
-            raise ValueError(
-                f"skill {skill} cannot learn in the task (objective='task'): it is chosen "
-                "there only at random, and each run costs a re-lift; use objective='skill'"
-            )
-        return _task_defaults(**overrides)
+    in_task = overrides.get("objective") == "task"
+    if in_task and skill not in IN_TASK_SKILLS:
+        raise ValueError(
+            f"skill {skill} cannot learn in the task (objective='task'): it is chosen there "
+            "only at random, and each run costs a re-lift; give it objective='skill' "
+            f"([skill.{skill}] objective = 'skill')"
+        )
     base = SkillTrainingConfig(
         algorithm="QLambda",
         alpha=0.2,
@@ -310,24 +340,6 @@ def default_config(skill: str, **overrides: Any) -> SkillTrainingConfig:
         base = replace(base, max_steps=25)
     else:
         base = replace(base, grasp_bonus=3.0, task_prob=0.5)
-    return replace(base, **overrides)
-
-
-def _task_defaults(**overrides: Any) -> SkillTrainingConfig:
-    """The defaults of the task objective: undiscounted, pessimistic initial values."""
-    base = SkillTrainingConfig(
-        algorithm="QLambda",
-        alpha=0.2,
-        gamma=1.0,
-        epsilon=ExponentialDecay(0.2, 0.997, 0.02),
-        lam=0.8,
-        trace="replacing",
-        q_init=TASK_Q_INIT,
-        episodes=TASK_EPISODES,
-        demo_episodes=100,
-        demo_sweeps=3,
-        max_actions=DEFAULT_MAX_ACTIONS,
-        objective="task",
-        observation="both",
-    )
+    if in_task:  # the skill objective's keys stay: the skill's own evaluation uses its starts
+        base = replace(base, **TASK_DEFAULTS)
     return replace(base, **overrides)

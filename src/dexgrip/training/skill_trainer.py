@@ -25,7 +25,7 @@ from dexgrip._atomic import atomic_write_json
 from dexgrip.agents import TabularAgent, load_agent
 from dexgrip.envs.scripted import HandCodedSkill
 from dexgrip.envs.skills import skill_spec
-from dexgrip.hierarchy.options import SKILL_ACTION_SPACE, learned_defaults
+from dexgrip.hierarchy.options import SKILL_ACTION_SPACE
 from dexgrip.training.demonstrations import (
     prefer_pause_on_ties,
     seed_from_dataset,
@@ -37,6 +37,7 @@ from dexgrip.training.in_task import (
     gait_in_task,
     measure_cost_to_go,
     run_in_task,
+    task_option_kwargs,
     task_option_space,
 )
 from dexgrip.training.loop import Episodes, EpisodeStats, train
@@ -202,7 +203,7 @@ def _train_in_task(
     """Train ``skill`` as its option inside the task (``cfg.objective == "task"``)."""
     agent = agent_for_spaces(task_option_space(cfg.observation), SKILL_ACTION_SPACE, cfg)
     agent.labels["skill"] = skill
-    option = {**learned_defaults(skill), "observation": cfg.observation}
+    option = task_option_kwargs(skill, cfg.observation)
     t0 = time.perf_counter()
     cost = measure_cost_to_go(cfg.cost_tasks, seed=cfg.seed + COST_SEED_OFFSET)
     demo: dict[str, float] = {}
@@ -454,7 +455,15 @@ def train_skills(
         assert isinstance(agent, TabularAgent)
         eps = Episodes.from_lists(list(r["returns"]), list(r["lengths"]))
         results[s] = SkillResult(
-            s, agent, eps, r["wall_seconds"], cfgs[s], r["env_steps"], r["demo"], Path(r["path"])
+            s,
+            agent,
+            eps,
+            r["wall_seconds"],
+            cfgs[s],
+            r["env_steps"],
+            r["demo"],
+            Path(r["path"]),
+            r.get("cost_to_go"),
         )
         logger.info("trained %s: %d episodes in %.0f s", s, len(eps), r["wall_seconds"])
     return results
