@@ -1,11 +1,12 @@
 """Skill env throughput against raw ``mj_step`` over the same substeps, side by side.
 
-    python benchmarks/bench_env.py [--steps 2000] [--repeats 5] [--skill rotate_right]
+    python benchmarks/bench_env.py [--steps 2000] [--repeats 5] [--chunk 50] [--skill rotate_right]
 
-The env runs random actions; the same physics (states at resets, controls, substeps) is then
-replayed with bare ``mj_step`` calls. Efficiency = raw replay time / env time (1.0 = the env
-adds nothing to the physics). Low-level actions per wall-clock second are compared with the
-real gripper's ~2 actions/s (the paper: 60 actions in ~30 s).
+The env runs random actions; after each chunk of them the same physics (the chunk's starting
+state, the states at resets, the controls, the substeps) is replayed with bare ``mj_step``
+calls, so that the machine's load hits both sides alike. Efficiency = raw replay time / env
+time (1.0 = the env adds nothing to the physics). Low-level actions per wall-clock second are
+compared with the real gripper's ~2 actions/s (the paper: 60 actions in ~30 s).
 """
 
 from __future__ import annotations
@@ -23,12 +24,18 @@ import dexgrip  # noqa: F401  (registers the envs)
 REAL_GRIPPER_ACTIONS_PER_S = 2.0
 
 
-def env_rollout(env: gym.Env, n_steps: int, rng: np.random.Generator) -> tuple[float, list]:
-    """Time ``n_steps`` env steps with random actions; record what the physics was given."""
+def full_state(backend) -> np.ndarray:
+    """The physics' whole integration state (positions, velocities, activations, warm start)."""
+    m, d = backend.model, backend.data
+    state = np.empty(mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_INTEGRATION))
+    mujoco.mj_getState(m, d, state, mujoco.mjtState.mjSTATE_INTEGRATION)
+    return state
+
+
+def env_chunk(env: gym.Env, actions: np.ndarray) -> tuple[float, list]:
+    """Time env steps of ``actions``; record what the physics was given."""
     backend = env.unwrapped.backend
-    actions = rng.integers(0, 49, size=n_steps)
-    trace: list = []  # ("reset", qpos, qvel, act, ctrl) or ("step", ctrl)
-    env.reset(seed=int(rng.integers(1 << 30)))
+    trace: list = []  # ("step", ctrl) or ("reset", qpos, qvel, act, ctrl)
     start = time.perf_counter()
     for a in actions:
         _, _, term, trunc, _ = env.step(int(a))
@@ -40,12 +47,10 @@ def env_rollout(env: gym.Env, n_steps: int, rng: np.random.Generator) -> tuple[f
     return time.perf_counter() - start, trace
 
 
-def raw_replay(env: gym.Env, trace: list, first_state: tuple) -> float:
+def raw_replay(backend, trace: list, start_state: np.ndarray) -> float:
     """Time the same physics with bare mj_step calls: same states, controls and substeps."""
-    backend = env.unwrapped.backend
     m, d = backend.model, backend.data
-    d.qpos[:], d.qvel[:], d.act[:], d.ctrl[:] = first_state
-    mujoco.mj_forward(m, d)
+    mujoco.mj_setState(m, d, start_state, mujoco.mjtState.mjSTATE_INTEGRATION)
     start = time.perf_counter()
     for entry in trace:
         if entry[0] == "step":
@@ -57,23 +62,42 @@ def raw_replay(env: gym.Env, trace: list, first_state: tuple) -> float:
     return time.perf_counter() - start
 
 
+def env_and_raw(env: gym.Env, n_steps: int, chunk: int, rng: np.random.Generator):
+    """Env time and raw replay time of ``n_steps`` random actions, in alternating chunks.
+
+    Each chunk of env steps is replayed raw at once, from the state it started in, so that a
+    change in the machine's load hits both alike; the env then goes on where it was.
+    """
+    backend = env.unwrapped.backend
+    env.reset(seed=int(rng.integers(1 << 30)))
+    t_env = t_raw = 0.0
+    for first in range(0, n_steps, chunk):
+        actions = rng.integers(0, 49, size=min(chunk, n_steps - first))
+        start_state = full_state(backend)
+        dt, trace = env_chunk(env, actions)
+        end_state = full_state(backend)
+        t_env += dt
+        t_raw += raw_replay(backend, trace, start_state)
+        mujoco.mj_setState(
+            backend.model, backend.data, end_state, mujoco.mjtState.mjSTATE_INTEGRATION
+        )
+        mujoco.mj_forward(backend.model, backend.data)
+    return t_env, t_raw
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=2000, help="env steps per run")
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--chunk", type=int, default=50, help="env steps per side-by-side chunk")
     parser.add_argument("--skill", default="rotate_right")
     args = parser.parse_args()
     env = gym.make("dexgrip/Skill-v0", skill=args.skill)
     substeps = env.unwrapped.backend.substeps
     rng = np.random.default_rng(0)
     ratios, env_rates, raw_rates = [], [], []
-    for _ in range(args.repeats):  # interleaved so machine noise hits both alike
-        b = env.unwrapped.backend
-        env.reset(seed=int(rng.integers(1 << 30)))
-        first = (b.data.qpos.copy(), b.data.qvel.copy(), b.data.act.copy(), b.data.ctrl.copy())
-        env.unwrapped.np_random = np.random.default_rng(0)
-        t_env, trace = env_rollout(env, args.steps, rng)
-        t_raw = raw_replay(env, trace, first)
+    for _ in range(args.repeats):
+        t_env, t_raw = env_and_raw(env, args.steps, args.chunk, rng)
         ratios.append(t_raw / t_env)
         env_rates.append(args.steps / t_env)
         raw_rates.append(args.steps * substeps / t_raw)
@@ -81,7 +105,7 @@ def main() -> None:
     print(f"skill {args.skill}, {substeps} substeps/action, medians of {args.repeats} runs")
     print(f"raw mj_step/s           {raw:10.0f}  ({raw / substeps:.0f} action-equivalents/s)")
     print(f"env steps/s             {steps:10.1f}")
-    print(f"efficiency              {statistics.median(ratios):10.3f}  (target >= 0.90)")
+    print(f"efficiency              {statistics.median(ratios):10.3f}  (target >= 0.95)")
     factor = steps / REAL_GRIPPER_ACTIONS_PER_S
     print(f"actions/s vs real (2/s) {factor:10.0f}x  (target >= 100x; the paper's sim: 20x)")
     env.close()

@@ -31,6 +31,17 @@ def test_rotation_vector_between_small_turn() -> None:
     np.testing.assert_allclose(v, [0, 0, 0.05], atol=1e-12)
 
 
-def test_bad_quaternion() -> None:
-    with pytest.raises(ValueError, match="quaternion"):
-        R.quat_to_matrix([0, 0, 0, 0])
+@pytest.mark.parametrize(
+    "bad", [[0, 0, 0, 0], (0.0, 0.0, 0.0, 0.0), [np.nan, 1, 0, 0], (1.0, "x", 0.0, 0.0), [1, 0, 0]]
+)
+def test_bad_quaternion(bad) -> None:
+    for convert in (R.quat_to_matrix, R.quat_to_euler):
+        with pytest.raises(ValueError, match="quaternion"):
+            convert(bad)
+
+
+def test_tuples_arrays_and_unnormalised_quaternions_agree() -> None:
+    q = np.array([0.3, -0.5, 0.2, 0.7])
+    expected = R.quat_to_euler(q / np.linalg.norm(q))
+    for given in (q, tuple(q.tolist()), list(q), 3.0 * q):
+        np.testing.assert_allclose(R.quat_to_euler(given), expected, rtol=0, atol=1e-15)

@@ -51,7 +51,7 @@ def quat_to_matrix(quat: ArrayLike) -> NDArray[np.float64]:
 
 def quat_to_euler(quat: ArrayLike) -> NDArray[np.float64]:
     """``(roll, pitch, yaw)`` in radians of a quaternion, so that eq. (2) gives it back."""
-    w, x, y, z = (float(v) for v in _unit(quat))
+    w, x, y, z = _unit(quat)
     roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
     pitch = math.asin(min(1.0, max(-1.0, 2 * (w * y - z * x))))
     yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
@@ -100,8 +100,8 @@ def rotation_vector_between(q_from: ArrayLike, q_to: ArrayLike) -> NDArray[np.fl
     For a small step this is the angle turned about each world axis, which is what the skill
     rewards measure.
     """
-    aw, ax, ay, az = (float(v) for v in _unit(q_to))
-    bw, bx, by, bz = (float(v) for v in _unit(q_from))
+    aw, ax, ay, az = _unit(q_to)
+    bw, bx, by, bz = _unit(q_from)
     # dq = q_to * conj(q_from)
     w = aw * bw + ax * bx + ay * by + az * bz
     x = -aw * bx + ax * bw - ay * bz + az * by
@@ -130,9 +130,19 @@ def random_quat(rng: np.random.Generator) -> NDArray[np.float64]:
     )
 
 
-def _unit(q: ArrayLike) -> NDArray[np.float64]:
-    q = np.asarray(q, dtype=np.float64)
-    n = math.sqrt(float(q @ q)) if q.shape == (4,) else float("nan")
+def _unit(q: ArrayLike) -> tuple[float, float, float, float]:
+    """The unit quaternion of ``q`` as floats (Python arithmetic: fast on 4 numbers)."""
+    if type(q) is tuple and len(q) == 4:  # the backends' readings: four floats already
+        w, x, y, z = q
+    else:
+        arr = np.asarray(q, dtype=np.float64)
+        if arr.shape != (4,):
+            raise ValueError(f"quaternion {arr.tolist()} is not a finite non-zero 4-vector")
+        w, x, y, z = arr.tolist()
+    try:
+        n = math.sqrt(w * w + x * x + y * y + z * z)
+    except TypeError:
+        n = math.nan
     if not math.isfinite(n) or n < 1e-12:
-        raise ValueError(f"quaternion {q.tolist()} is not a finite non-zero 4-vector")
-    return q / n
+        raise ValueError(f"quaternion {list(q)} is not a finite non-zero 4-vector")
+    return w / n, x / n, y / n, z / n

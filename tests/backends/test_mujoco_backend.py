@@ -81,8 +81,9 @@ def test_ball_quat_reset_turns_the_logo(backend: MujocoBackend) -> None:
     backend.reset("grasp", ball_quat=q)
     logo = backend.data.site("logo").xpos - backend.ground_truth().ball_position
     np.testing.assert_allclose(logo / np.linalg.norm(logo), [1, 0, 0], atol=1e-6)
-    with pytest.raises(ValueError, match="ball_quat"):
-        backend.reset("grasp", ball_quat=[0, 0, 0, 0])
+    for bad in ([0, 0, 0, 0], [np.nan, 1, 0, 0], [1, 0, 0]):
+        with pytest.raises(ValueError, match="ball_quat"):
+            backend.reset("grasp", ball_quat=bad)
 
 
 def test_model_path_points_at_shipped_files() -> None:

@@ -87,6 +87,28 @@ def test_ir_bias_is_constant_within_an_episode_and_new_per_episode() -> None:
         assert len({round(o, 6) for o in offsets}) == 3
 
 
+def test_seeded_resets_repeat_the_sensor_errors_and_unseeded_ones_go_on() -> None:
+    def readings(backend: MujocoBackend) -> list[np.ndarray]:
+        out = []
+        for seed in (5, None, 5):
+            state = backend.reset("grasp", seed=seed)
+            for _ in range(3):
+                state = backend.advance()
+            out.append(
+                np.concatenate([state.actor_positions, state.ball_quat, [state.ball_height]])
+            )
+        return out
+
+    first, second = (
+        readings(MujocoBackend(sensors=REALISTIC)),
+        readings(MujocoBackend(sensors=REALISTIC)),
+    )
+    for a, b in zip(first, second, strict=True):
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(first[0], first[2])  # the same seed again
+    assert not np.array_equal(first[0], first[1])  # no seed: the stream goes on
+
+
 def test_encoders_are_quantised() -> None:
     with MujocoBackend(sensors="realistic", seed=0) as b:
         state = b.reset("grasp", seed=0)

@@ -143,7 +143,7 @@ class Backend(abc.ABC):
             raise ValueError(
                 f"targets must have shape ({N_ACTORS},) in ACTOR_NAMES order, got {arr.shape}"
             )
-        if not np.isfinite(arr).all():
+        if not all(np.isfinite(arr).tolist()):  # tolist: quicker than .all() on 12 values
             names = [self.actor_names[i] for i in np.flatnonzero(~np.isfinite(arr))]
             raise ValueError(f"targets contain NaN or inf for {names}; send finite radians")
         return np.minimum(np.maximum(arr, self.actor_low), self.actor_high)

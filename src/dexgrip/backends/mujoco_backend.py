@@ -115,9 +115,12 @@ class MujocoBackend(Backend):
         if noise is not None and sensors is not None:
             raise ValueError("pass noise= or sensors=, not both (noise is a white-noise profile)")
         self.sensor_profile = noise.profile() if noise is not None else sensor_profile(sensors)
-        self._rng = np.random.default_rng(seed)
+        self._rng_seed: int | None = seed
+        self._rng_drawn: np.random.Generator | None = None
         self._sensors = SensorModel(self.sensor_profile, self._rng)
         self._lookup()
+        self._sensordata = self.data.sensordata  # views kept for the hot path
+        self._ctrl = self.data.ctrl
         self._nominal = self._nominal_physics()
         self.physics = PhysicsSample()
         self._push_steps = 0  # physics steps left of the current push
@@ -168,6 +171,9 @@ class MujocoBackend(Backend):
             if kid < 0:
                 raise ValueError(f"model has no keyframe {posture!r}; regenerate keyframes")
             self._keys[posture] = kid
+        self._keys_without_act = {
+            posture for posture, kid in self._keys.items() if not np.isfinite(m.key_act[kid]).all()
+        }
         ctrl_range = m.actuator_ctrlrange[self._actuator_ids]
         self.actor_low = ctrl_range[:, 0].copy()
         self.actor_high = ctrl_range[:, 1].copy()
@@ -186,17 +192,16 @@ class MujocoBackend(Backend):
         contacts do not change, only where the logo points.
         """
         self.check_posture(posture)
-        if seed is not None:
-            self._rng = np.random.default_rng(seed)
+        if seed is not None:  # the generator is made when first used (most resets need none)
+            self._rng_seed, self._rng_drawn = seed, None
+        if ball_quat is not None:
+            quat = _unit_quat(ball_quat)
         mujoco.mj_resetDataKeyframe(self.model, self.data, self._keys[posture])
         if ball_quat is not None:
-            q = np.asarray(ball_quat, dtype=np.float64)
-            if q.shape != (4,) or not np.isfinite(q).all() or np.linalg.norm(q) < 1e-9:
-                raise ValueError(f"ball_quat must be a finite non-zero (w, x, y, z), got {q}")
-            self.data.qpos[self._ball_qadr + 3 : self._ball_qadr + 7] = q / np.linalg.norm(q)
+            self.data.qpos[self._ball_qadr + 3 : self._ball_qadr + 7] = quat
         if posture == "rest":  # a drawn ball radius: the ball rests on its support, not in it
             self.data.qpos[self._ball_qadr + 2] += self._radius_change()
-        if self.model.na and not np.isfinite(self.data.act).all():  # a keyframe without act
+        if posture in self._keys_without_act:
             self.data.act[:] = self.data.ctrl[self.model.actuator_actadr >= 0]
         mujoco.mj_forward(self.model, self.data)
         self._targets = self.data.ctrl[self._actuator_ids].copy()
@@ -204,19 +209,27 @@ class MujocoBackend(Backend):
         self.data.xfrc_applied[self._ball_body] = 0.0
         self._push_steps = 0
         self._to_sample = self._imu_steps() if self._sensors.sample_interval else 0
-        sd = self.data.sensordata
-        self._sensors.begin(
-            self._rng,
-            float(self.data.time),
-            sd[self._imu_quat],
-            sd[self._imu_gyro],
-            sd[self._imu_accel],
-        )
+        if not self._sensors.profile.ideal:  # an ideal profile's reads skip the sensor model
+            sd = self.data.sensordata
+            self._sensors.begin(
+                self._rng,
+                float(self.data.time),
+                sd[self._imu_quat],
+                sd[self._imu_gyro],
+                sd[self._imu_accel],
+            )
         return self.read()
+
+    @property
+    def _rng(self) -> np.random.Generator:
+        """The backend's generator (sensor errors, pushes), seeded at the last seeded reset."""
+        if self._rng_drawn is None:
+            self._rng_drawn = np.random.default_rng(self._rng_seed)
+        return self._rng_drawn
 
     def command(self, targets: ArrayLike) -> NDArray[np.float64]:
         clipped = self.validate_targets(targets)
-        self.data.ctrl[self._actuator_ids] = clipped
+        self._ctrl[self._actuator_ids] = clipped
         self._targets = clipped
         return clipped.copy()
 
@@ -280,14 +293,14 @@ class MujocoBackend(Backend):
         return int(self._rng.integers(self.substeps))
 
     def read(self) -> GripperState:
-        sd = self.data.sensordata
-        t = float(self.data.time)
-        height = float(sd[self._height][0])
+        sd = self._sensordata
+        t = self.data.time
+        height = float(sd[self._height.start])
         if height < 0:  # nothing in front of the sensor within its range
             height = self._height_cutoff
         if self._sensors.profile.ideal:
-            positions = sd[self._encoder].copy()
-            quat = sd[self._imu_quat].copy()
+            positions = sd[self._encoder]  # an index array: a copy
+            quat = sd[self._imu_quat]
             gyro = sd[self._imu_gyro].copy()
             accel = sd[self._imu_accel].copy()
             imu_time = t
@@ -300,18 +313,20 @@ class MujocoBackend(Backend):
                 )
             sample = self._sensors.imu_reading(t)
             quat, gyro, accel, imu_time = (
-                sample.quat.copy(),
+                sample.quat,
                 sample.gyro.copy(),
                 sample.accel.copy(),
                 sample.time,
             )
-        quat /= math.sqrt(float(quat @ quat))
+        w, x, y, z = quat.tolist()  # floats: quicker than numpy on 4 numbers
+        norm = math.sqrt(w * w + x * x + y * y + z * z)
+        unit = (w / norm, x / norm, y / norm, z / norm)
         return GripperState(
             actor_positions=positions,
             actor_targets=self._targets.copy(),
             ball_height=height,
-            ball_quat=quat,
-            ball_euler=quat_to_euler(quat),
+            ball_quat=np.array(unit),
+            ball_euler=quat_to_euler(unit),
             gyro=gyro,
             accel=accel,
             time=t,
@@ -445,6 +460,18 @@ class MujocoBackend(Backend):
         return out
 
     # --- internals ------------------------------------------------------------------------
+
+
+def _unit_quat(quat: ArrayLike) -> tuple[float, float, float, float]:
+    """``quat`` (w, x, y, z) scaled to unit length; a clear error where it cannot be."""
+    q = np.asarray(quat, dtype=np.float64)
+    if q.shape != (4,):
+        raise ValueError(f"ball_quat must be a finite non-zero (w, x, y, z), got {q}")
+    w, x, y, z = q.tolist()
+    norm = math.sqrt(w * w + x * x + y * y + z * z)
+    if not math.isfinite(norm) or norm < 1e-9:
+        raise ValueError(f"ball_quat must be a finite non-zero (w, x, y, z), got {q}")
+    return w / norm, x / norm, y / norm, z / norm
 
 
 def _id(model: mujoco.MjModel, kind: mujoco.mjtObj, name: str) -> int:

@@ -194,7 +194,7 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
         self.render_size = render_size
         require_randomizable(backend, self.randomize)
         self.grid = LevelGrid(np.asarray(backend.actor_low), np.asarray(backend.actor_high))
-        self._axis = None if self.spec_.axis is None else np.asarray(self.spec_.axis)
+        self._axis = self.spec_.axis
         self.action_space = spaces.Discrete(N_ACTIONS)
         if obs_mode == "discrete":
             self.observation_space = spaces.MultiDiscrete([N_LEVELS] * N_ACTORS)
@@ -256,7 +256,8 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
                     break
             else:
                 break
-        self._begin(state)
+        if warmup:
+            self._begin(state)
         info = self._info(state, 0.0, {}, dropped=False)
         if physics is not None:
             info["physics"] = physics
@@ -421,9 +422,13 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
         height = state.ball_height
         lifted = self.ball_in_hand(height)
         angle = 0.0
-        if self._axis is not None and _finite(prev.ball_quat) and _finite(state.ball_quat):
-            turn = rotation_vector_between(prev.ball_quat, state.ball_quat)
-            angle = math.degrees(float(turn @ self._axis))  # an IMU glitch (NaN) counts as 0
+        if self._axis is not None:
+            try:
+                x, y, z = rotation_vector_between(prev.ball_quat, state.ball_quat).tolist()
+                ax, ay, az = self._axis
+                angle = math.degrees(x * ax + y * ay + z * az)
+            except ValueError:  # an IMU glitch (NaN) counts as 0
+                pass
         kind = self.spec_.kind
         if kind == "lower":
             descent = self._lift(prev.ball_height, height)
@@ -513,7 +518,3 @@ def _scene_of(backend: Backend, scene: str | None) -> str:
     if name not in IR_READINGS:
         raise ValueError(f"unknown scene {name!r}; choose one of {sorted(IR_READINGS)}")
     return name
-
-
-def _finite(quat: np.ndarray) -> bool:
-    return math.isfinite(float(quat @ quat))  # NaN and inf propagate; a quaternion is <= 1
