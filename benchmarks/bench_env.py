@@ -20,11 +20,12 @@ import mujoco
 import numpy as np
 
 import dexgrip  # noqa: F401  (registers the envs)
+from dexgrip.backends import MujocoBackend
 
 REAL_GRIPPER_ACTIONS_PER_S = 2.0
 
 
-def full_state(backend) -> np.ndarray:
+def full_state(backend: MujocoBackend) -> np.ndarray:
     """The physics' whole integration state (positions, velocities, activations, warm start)."""
     m, d = backend.model, backend.data
     state = np.empty(mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_INTEGRATION))
@@ -35,19 +36,18 @@ def full_state(backend) -> np.ndarray:
 def env_chunk(env: gym.Env, actions: np.ndarray) -> tuple[float, list]:
     """Time env steps of ``actions``; record what the physics was given."""
     backend = env.unwrapped.backend
-    trace: list = []  # ("step", ctrl) or ("reset", qpos, qvel, act, ctrl)
+    trace: list = []  # ("step", ctrl) or ("reset", the whole state after the reset)
     start = time.perf_counter()
     for a in actions:
         _, _, term, trunc, _ = env.step(int(a))
         trace.append(("step", backend.data.ctrl.copy()))
         if term or trunc:
             env.reset()
-            d = backend.data
-            trace.append(("reset", d.qpos.copy(), d.qvel.copy(), d.act.copy(), d.ctrl.copy()))
+            trace.append(("reset", full_state(backend)))
     return time.perf_counter() - start, trace
 
 
-def raw_replay(backend, trace: list, start_state: np.ndarray) -> float:
+def raw_replay(backend: MujocoBackend, trace: list, start_state: np.ndarray) -> float:
     """Time the same physics with bare mj_step calls: same states, controls and substeps."""
     m, d = backend.model, backend.data
     mujoco.mj_setState(m, d, start_state, mujoco.mjtState.mjSTATE_INTEGRATION)
@@ -57,12 +57,14 @@ def raw_replay(backend, trace: list, start_state: np.ndarray) -> float:
             d.ctrl[:] = entry[1]
             mujoco.mj_step(m, d, nstep=backend.substeps)
         else:
-            d.qpos[:], d.qvel[:], d.act[:], d.ctrl[:] = entry[1:]
+            mujoco.mj_setState(m, d, entry[1], mujoco.mjtState.mjSTATE_INTEGRATION)
             mujoco.mj_forward(m, d)
     return time.perf_counter() - start
 
 
-def env_and_raw(env: gym.Env, n_steps: int, chunk: int, rng: np.random.Generator):
+def env_and_raw(
+    env: gym.Env, n_steps: int, chunk: int, rng: np.random.Generator
+) -> tuple[float, float]:
     """Env time and raw replay time of ``n_steps`` random actions, in alternating chunks.
 
     Each chunk of env steps is replayed raw at once, from the state it started in, so that a
@@ -92,6 +94,8 @@ def main() -> None:
     parser.add_argument("--chunk", type=int, default=50, help="env steps per side-by-side chunk")
     parser.add_argument("--skill", default="rotate_right")
     args = parser.parse_args()
+    if args.steps < 1 or args.repeats < 1 or args.chunk < 1:
+        parser.error("--steps, --repeats and --chunk must be >= 1")
     env = gym.make("dexgrip/Skill-v0", skill=args.skill)
     substeps = env.unwrapped.backend.substeps
     rng = np.random.default_rng(0)

@@ -45,3 +45,6 @@ def test_tuples_arrays_and_unnormalised_quaternions_agree() -> None:
     expected = R.quat_to_euler(q / np.linalg.norm(q))
     for given in (q, tuple(q.tolist()), list(q), 3.0 * q):
         np.testing.assert_allclose(R.quat_to_euler(given), expected, rtol=0, atol=1e-15)
+    single = R.quat_to_euler(tuple(q.astype(np.float32)))  # computed in float64 all the same
+    assert single.dtype == np.float64
+    np.testing.assert_allclose(single, expected, rtol=0, atol=1e-6)

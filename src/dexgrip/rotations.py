@@ -132,17 +132,17 @@ def random_quat(rng: np.random.Generator) -> NDArray[np.float64]:
 
 def _unit(q: ArrayLike) -> tuple[float, float, float, float]:
     """The unit quaternion of ``q`` as floats (Python arithmetic: fast on 4 numbers)."""
-    if type(q) is tuple and len(q) == 4:  # the backends' readings: four floats already
-        w, x, y, z = q
-    else:
-        arr = np.asarray(q, dtype=np.float64)
-        if arr.shape != (4,):
-            raise ValueError(f"quaternion {arr.tolist()} is not a finite non-zero 4-vector")
-        w, x, y, z = arr.tolist()
     try:
-        n = math.sqrt(w * w + x * x + y * y + z * z)
-    except TypeError:
-        n = math.nan
+        if type(q) is tuple and len(q) == 4:  # the backends' readings: four floats
+            w, x, y, z = map(float, q)
+        else:
+            arr = np.asarray(q, dtype=np.float64)
+            if arr.shape != (4,):
+                raise ValueError
+            w, x, y, z = arr.tolist()
+    except (TypeError, ValueError):
+        raise ValueError(f"quaternion {q!r} is not a finite non-zero 4-vector") from None
+    n = math.sqrt(w * w + x * x + y * y + z * z)
     if not math.isfinite(n) or n < 1e-12:
-        raise ValueError(f"quaternion {list(q)} is not a finite non-zero 4-vector")
+        raise ValueError(f"quaternion {[w, x, y, z]} is not a finite non-zero 4-vector")
     return w / n, x / n, y / n, z / n

@@ -84,6 +84,15 @@ def test_ball_quat_reset_turns_the_logo(backend: MujocoBackend) -> None:
     for bad in ([0, 0, 0, 0], [np.nan, 1, 0, 0], [1, 0, 0]):
         with pytest.raises(ValueError, match="ball_quat"):
             backend.reset("grasp", ball_quat=bad)
+    backend.reset("grasp", ball_quat=[1e200, 0.0, 0.0, 0.0])  # huge but finite: normalised
+    np.testing.assert_allclose(backend.read().ball_quat, [1, 0, 0, 0], atol=1e-12)
+
+
+def test_a_zero_imu_quaternion_is_a_clear_error(backend: MujocoBackend) -> None:
+    backend.reset("grasp")
+    backend.data.sensordata[backend._imu_quat] = 0.0
+    with pytest.raises(ValueError, match="zero quaternion"):
+        backend.read()
 
 
 def test_model_path_points_at_shipped_files() -> None:

@@ -178,6 +178,29 @@ class NanImu(dexgrip.backends.MujocoBackend):
         return state
 
 
+class BadImu(dexgrip.backends.MujocoBackend):
+    """Every second reading's IMU quaternion is ``bad`` (a broken backend, not a dropout)."""
+
+    bad = np.zeros(4)
+
+    def read(self):
+        state = super().read()
+        if state.step % 2 == 1:
+            object.__setattr__(state, "ball_quat", self.bad.copy())
+        return state
+
+
+@pytest.mark.parametrize("bad", [np.zeros(4), np.zeros(3)])
+def test_a_zero_or_malformed_quaternion_is_an_error_not_a_glitch(bad: np.ndarray) -> None:
+    backend = BadImu()
+    backend.bad = bad
+    env = SkillEnv("rotate_left", backend=backend)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="quaternion"):
+        env.step(48)
+    env.close()
+
+
 def test_imu_glitch_gives_no_turn_and_no_crash() -> None:
     env = SkillEnv("rotate_left", backend=NanImu())
     env.reset(seed=0)

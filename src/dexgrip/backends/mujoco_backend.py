@@ -192,12 +192,11 @@ class MujocoBackend(Backend):
         contacts do not change, only where the logo points.
         """
         self.check_posture(posture)
+        quat = None if ball_quat is None else _unit_quat(ball_quat)
         if seed is not None:  # the generator is made when first used (most resets need none)
             self._rng_seed, self._rng_drawn = seed, None
-        if ball_quat is not None:
-            quat = _unit_quat(ball_quat)
         mujoco.mj_resetDataKeyframe(self.model, self.data, self._keys[posture])
-        if ball_quat is not None:
+        if quat is not None:
             self.data.qpos[self._ball_qadr + 3 : self._ball_qadr + 7] = quat
         if posture == "rest":  # a drawn ball radius: the ball rests on its support, not in it
             self.data.qpos[self._ball_qadr + 2] += self._radius_change()
@@ -320,6 +319,8 @@ class MujocoBackend(Backend):
             )
         w, x, y, z = quat.tolist()  # floats: quicker than numpy on 4 numbers
         norm = math.sqrt(w * w + x * x + y * y + z * z)
+        if norm == 0:
+            raise ValueError(f"the IMU reads the zero quaternion {quat.tolist()}; check its sensor")
         unit = (w / norm, x / norm, y / norm, z / norm)
         return GripperState(
             actor_positions=positions,
@@ -469,6 +470,8 @@ def _unit_quat(quat: ArrayLike) -> tuple[float, float, float, float]:
         raise ValueError(f"ball_quat must be a finite non-zero (w, x, y, z), got {q}")
     w, x, y, z = q.tolist()
     norm = math.sqrt(w * w + x * x + y * y + z * z)
+    if norm == math.inf:  # the squares overflowed: a huge but finite quaternion
+        norm = math.hypot(w, x, y, z)
     if not math.isfinite(norm) or norm < 1e-9:
         raise ValueError(f"ball_quat must be a finite non-zero (w, x, y, z), got {q}")
     return w / norm, x / norm, y / norm, z / norm

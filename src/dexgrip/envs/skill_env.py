@@ -425,10 +425,12 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
         if self._axis is not None:
             try:
                 x, y, z = rotation_vector_between(prev.ball_quat, state.ball_quat).tolist()
+            except ValueError:
+                if _finite(prev.ball_quat) and _finite(state.ball_quat):
+                    raise  # a zero or malformed quaternion: the backend's fault, not a glitch
+            else:  # an IMU glitch (NaN or inf) turns the ball by 0
                 ax, ay, az = self._axis
                 angle = math.degrees(x * ax + y * ay + z * az)
-            except ValueError:  # an IMU glitch (NaN) counts as 0
-                pass
         kind = self.spec_.kind
         if kind == "lower":
             descent = self._lift(prev.ball_height, height)
@@ -518,3 +520,7 @@ def _scene_of(backend: Backend, scene: str | None) -> str:
     if name not in IR_READINGS:
         raise ValueError(f"unknown scene {name!r}; choose one of {sorted(IR_READINGS)}")
     return name
+
+
+def _finite(quat: np.ndarray) -> bool:
+    return bool(np.isfinite(quat).all())
