@@ -39,7 +39,7 @@ def euler_to_matrix(euler: ArrayLike) -> NDArray[np.float64]:
 
 def quat_to_matrix(quat: ArrayLike) -> NDArray[np.float64]:
     """Rotation matrix of a unit quaternion ``(w, x, y, z)`` (normalised first)."""
-    w, x, y, z = _unit(quat)
+    w, x, y, z = unit_quat(quat)
     return np.array(
         [
             [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
@@ -51,7 +51,7 @@ def quat_to_matrix(quat: ArrayLike) -> NDArray[np.float64]:
 
 def quat_to_euler(quat: ArrayLike) -> NDArray[np.float64]:
     """``(roll, pitch, yaw)`` in radians of a quaternion, so that eq. (2) gives it back."""
-    w, x, y, z = _unit(quat)
+    w, x, y, z = unit_quat(quat)
     roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
     pitch = math.asin(min(1.0, max(-1.0, 2 * (w * y - z * x))))
     yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
@@ -100,8 +100,8 @@ def rotation_vector_between(q_from: ArrayLike, q_to: ArrayLike) -> NDArray[np.fl
     For a small step this is the angle turned about each world axis, which is what the skill
     rewards measure.
     """
-    aw, ax, ay, az = _unit(q_to)
-    bw, bx, by, bz = _unit(q_from)
+    aw, ax, ay, az = unit_quat(q_to)
+    bw, bx, by, bz = unit_quat(q_from)
     # dq = q_to * conj(q_from)
     w = aw * bw + ax * bx + ay * by + az * bz
     x = -aw * bx + ax * bw - ay * bz + az * by
@@ -130,8 +130,9 @@ def random_quat(rng: np.random.Generator) -> NDArray[np.float64]:
     )
 
 
-def _unit(q: ArrayLike) -> tuple[float, float, float, float]:
-    """The unit quaternion of ``q`` as floats (Python arithmetic: fast on 4 numbers)."""
+def unit_quat(q: ArrayLike, *, min_norm: float = 1e-12) -> tuple[float, float, float, float]:
+    """The unit quaternion of ``q`` as floats (Python arithmetic: fast on 4 numbers); a
+    ``ValueError`` for a non-finite one or one shorter than ``min_norm``."""
     try:
         if type(q) is tuple and len(q) == 4:  # the backends' readings: four floats
             w, x, y, z = map(float, q)
@@ -143,6 +144,8 @@ def _unit(q: ArrayLike) -> tuple[float, float, float, float]:
     except (TypeError, ValueError):
         raise ValueError(f"quaternion {q!r} is not a finite non-zero 4-vector") from None
     n = math.sqrt(w * w + x * x + y * y + z * z)
-    if not math.isfinite(n) or n < 1e-12:
+    if n == math.inf:  # the squares overflowed: maybe a huge but finite quaternion
+        n = math.hypot(w, x, y, z)
+    if not math.isfinite(n) or n < min_norm:
         raise ValueError(f"quaternion {[w, x, y, z]} is not a finite non-zero 4-vector")
     return w / n, x / n, y / n, z / n

@@ -15,7 +15,7 @@ from dexgrip._paths import model_path
 from dexgrip.backends.base import Backend, GripperState, GroundTruth
 from dexgrip.backends.randomization import PhysicsSample
 from dexgrip.backends.sensors import SensorModel, SensorProfile, sensor_profile
-from dexgrip.rotations import quat_to_euler
+from dexgrip.rotations import quat_to_euler, unit_quat
 
 
 @dataclass(frozen=True)
@@ -119,8 +119,6 @@ class MujocoBackend(Backend):
         self._rng_drawn: np.random.Generator | None = None
         self._sensors = SensorModel(self.sensor_profile, self._rng)
         self._lookup()
-        self._sensordata = self.data.sensordata  # views kept for the hot path
-        self._ctrl = self.data.ctrl
         self._nominal = self._nominal_physics()
         self.physics = PhysicsSample()
         self._push_steps = 0  # physics steps left of the current push
@@ -192,7 +190,7 @@ class MujocoBackend(Backend):
         contacts do not change, only where the logo points.
         """
         self.check_posture(posture)
-        quat = None if ball_quat is None else _unit_quat(ball_quat)
+        quat = None if ball_quat is None else _ball_quat(ball_quat)
         if seed is not None:  # the generator is made when first used (most resets need none)
             self._rng_seed, self._rng_drawn = seed, None
         mujoco.mj_resetDataKeyframe(self.model, self.data, self._keys[posture])
@@ -228,7 +226,7 @@ class MujocoBackend(Backend):
 
     def command(self, targets: ArrayLike) -> NDArray[np.float64]:
         clipped = self.validate_targets(targets)
-        self._ctrl[self._actuator_ids] = clipped
+        self.data.ctrl[self._actuator_ids] = clipped
         self._targets = clipped
         return clipped.copy()
 
@@ -292,7 +290,7 @@ class MujocoBackend(Backend):
         return int(self._rng.integers(self.substeps))
 
     def read(self) -> GripperState:
-        sd = self._sensordata
+        sd = self.data.sensordata
         t = self.data.time
         height = float(sd[self._height.start])
         if height < 0:  # nothing in front of the sensor within its range
@@ -321,6 +319,7 @@ class MujocoBackend(Backend):
         norm = math.sqrt(w * w + x * x + y * y + z * z)
         if norm == 0:
             raise ValueError(f"the IMU reads the zero quaternion {quat.tolist()}; check its sensor")
+        # a NaN reading stays NaN here and is refused by quat_to_euler, which normalises again
         unit = (w / norm, x / norm, y / norm, z / norm)
         return GripperState(
             actor_positions=positions,
@@ -463,18 +462,14 @@ class MujocoBackend(Backend):
     # --- internals ------------------------------------------------------------------------
 
 
-def _unit_quat(quat: ArrayLike) -> tuple[float, float, float, float]:
-    """``quat`` (w, x, y, z) scaled to unit length; a clear error where it cannot be."""
-    q = np.asarray(quat, dtype=np.float64)
-    if q.shape != (4,):
-        raise ValueError(f"ball_quat must be a finite non-zero (w, x, y, z), got {q}")
-    w, x, y, z = q.tolist()
-    norm = math.sqrt(w * w + x * x + y * y + z * z)
-    if norm == math.inf:  # the squares overflowed: a huge but finite quaternion
-        norm = math.hypot(w, x, y, z)
-    if not math.isfinite(norm) or norm < 1e-9:
-        raise ValueError(f"ball_quat must be a finite non-zero (w, x, y, z), got {q}")
-    return w / norm, x / norm, y / norm, z / norm
+def _ball_quat(quat: ArrayLike) -> tuple[float, float, float, float]:
+    """``quat`` (w, x, y, z) scaled to unit length; a ``ball_quat`` error where it cannot be."""
+    try:
+        return unit_quat(quat, min_norm=1e-9)
+    except ValueError:
+        raise ValueError(
+            f"ball_quat must be a finite non-zero (w, x, y, z), got {quat!r}"
+        ) from None
 
 
 def _id(model: mujoco.MjModel, kind: mujoco.mjtObj, name: str) -> int:

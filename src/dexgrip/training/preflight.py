@@ -85,6 +85,8 @@ def _check_in_task(cfg: PipelineConfig) -> None:
     freezes them into other options, or judges them in another task, is refused."""
     if cfg.skills != "learned":
         return
+    defaults = OrientTrainingConfig().margins()
+    margins = [f"orient.{k}" for k, v in cfg.orient.margins().items() if v != defaults[k]]
     for skill in SKILLS:
         scfg = cfg.skill_config(skill)
         if scfg.objective != "task":
@@ -92,9 +94,7 @@ def _check_in_task(cfg: PipelineConfig) -> None:
         trained = task_option_settings(skill, scfg.observation)
         kwargs = {**cfg.learned_option_kwargs(skill), "min_visits": 0}
         frozen = Option(skill, SettingsOnlyPolicy(), **kwargs).settings()
-        changed = [f"option.{k}" for k in frozen if frozen[k] != trained[k]]
-        defaults = OrientTrainingConfig().margins()
-        changed += [f"orient.{k}" for k, v in cfg.orient.margins().items() if v != defaults[k]]
+        changed = [f"option.{k}" for k in frozen if frozen[k] != trained[k]] + margins
         if changed:
             raise ConfigError(
                 f"skill {skill} learns in the task (objective = 'task') as the default option "
