@@ -154,3 +154,67 @@ def test_existing_dataset_and_interrupted_recording(_root: Path) -> None:
         with pytest.raises(DatasetError, match="no Minari dataset"):
             open_dataset(missing)
     assert open_dataset(folder / "gait-v0").total_steps == 3  # a folder works as well as the id
+
+
+def test_infos_store_each_value_once_as_structured_arrays(_root: Path) -> None:
+    """The reading and the ground truth are one structured array each, the env's entries that
+    repeat the reading are left out, and both readers give the same columns."""
+    import dataclasses
+
+    import h5py
+
+    from dexgrip.backends import GripperState
+    from dexgrip.training.datasets import info_column
+    from dexgrip.training.recording import READING_ALIASES
+
+    env = gym.make("dexgrip/Skill-v0", skill="lower")
+    try:
+        record("dexgrip/lower/gait-v0", env, GaitPolicy("lower"), 12, seed=4)
+        _, info = env.reset(seed=4)
+        reading = env.unwrapped.reading
+        for key, field in READING_ALIASES.items():  # the aliases are what the env repeats
+            np.testing.assert_array_equal(info[key], getattr(reading, field))
+    finally:
+        env.close()
+    ds = open_dataset("dexgrip/lower/gait-v0")
+    with h5py.File(Path(ds.storage.data_path) / "main_data.hdf5", "r") as f:
+        infos = f["episode_0/infos"]
+        assert set(infos) == {
+            "angle_change", "dropped", "touching_bottom", "levels",
+            "reward_terms", "sensors", "truth",
+        }  # fmt: skip
+        assert all(isinstance(infos[k], h5py.Dataset) for k in ("sensors", "truth"))
+        assert f["episode_0/observations"].chunks is None  # contiguous
+    ep = ds[0]
+    sensors = ep.infos["sensors"]
+    assert sensors.dtype.names == tuple(f.name for f in dataclasses.fields(GripperState))
+    assert sensors["actor_positions"].shape == (len(ep) + 1, 12)
+    np.testing.assert_array_equal(sensors["ball_height"][0], info["height"])  # same seed
+    # info_column reads a structured array and a dict (layout 1, other writers) alike
+    as_dict = {"sensors": {n: sensors[n] for n in sensors.dtype.names}}
+    for infos_ in (ep.infos, as_dict):
+        np.testing.assert_array_equal(info_column(infos_, "sensors", "gyro"), sensors["gyro"])
+        assert info_column(infos_, "sensors", "nothing") is None
+    assert info_column(ep.infos, "absent", "gyro") is None
+
+
+def test_minari_reads_a_dataset_back_into_its_own_writer(_root: Path) -> None:
+    """A recorded dataset goes through Minari's own tools: combined with another recording
+    (Minari's writer copies the episodes), the episodes and their infos are unchanged."""
+    env = gym.make("dexgrip/Skill-v0", skill="lift")
+    try:
+        record("dexgrip/lift/a-v0", env, GaitPolicy("lift"), 6, seed=1)
+        record("dexgrip/lift/b-v0", env, RandomActions(49, seed=2), 4, seed=2)
+    finally:
+        env.close()
+    a, b = minari.load_dataset("dexgrip/lift/a-v0"), minari.load_dataset("dexgrip/lift/b-v0")
+    both = minari.combine_datasets([a, b], "dexgrip/lift/both-v0")
+    assert (both.total_episodes, both.total_steps) == (2, 10)
+    for original, copy in ((a[0], both[0]), (b[0], both[1])):
+        np.testing.assert_array_equal(copy.actions, original.actions)
+        np.testing.assert_array_equal(copy.rewards, original.rewards)
+        for group in ("sensors", "truth", "reward_terms"):
+            assert copy.infos[group].dtype == original.infos[group].dtype
+            for name in original.infos[group].dtype.names:  # field by field: NaN == NaN
+                np.testing.assert_array_equal(copy.infos[group][name], original.infos[group][name])
+        np.testing.assert_array_equal(copy.infos["levels"], original.infos["levels"])

@@ -10,7 +10,10 @@ holds, per episode, Minari's arrays (``N`` actions, rewards, terminations and tr
   is one comma-joined name), plus ``infos["sensors"]``: the
   :class:`~dexgrip.backends.GripperState` the observation was computed from, and, where the
   backend has ground truth (simulation), ``infos["truth"]``: the
-  :class:`~dexgrip.backends.base.GroundTruth` at the same instant.
+  :class:`~dexgrip.backends.base.GroundTruth` at the same instant. A dict of numeric
+  entries (``sensors``, ``truth``, ``reward_terms``) is stored as one structured array, a
+  field per entry: ``infos["sensors"]["ball_height"]`` reads as for a dict, and
+  ``infos["sensors"].dtype.names`` lists the fields (layout 2; layout 1 had a dict).
 - episode metadata (``dataset.storage.get_episode_metadata``): Minari's ``seed`` of the reset,
   and ``policy``, ``env`` (``skill`` or ``orient``), ``skill``, ``sensors`` (profile name),
   ``randomized``, ``physics`` (the gripper drawn at the reset, ``None`` fields left out),
@@ -19,9 +22,11 @@ holds, per episode, Minari's arrays (``N`` actions, rewards, terminations and tr
   and arguments, the policy, the sensor profile's values, the randomisation ranges and the
   recording seed. The env spec itself is Minari's (``dataset.recover_environment()``).
 
-Data are HDF5 (h5py) and JSON; nothing is pickled. ``minari`` is an optional dependency
-(``pip install "dexgrip[dataset]"``); datasets live under ``MINARI_DATASETS_PATH`` (default
-``~/.minari/datasets``), as Minari's own.
+Data are HDF5 (h5py) and JSON; nothing is pickled. The episodes are written here in Minari's
+HDF5 layout (one group per episode), without Minari's writer: its chunked, resizable datasets
+are slower to create and to read, and a short episode is mostly such overhead. ``minari`` is
+an optional dependency (``pip install "dexgrip[dataset]"``); datasets live under
+``MINARI_DATASETS_PATH`` (default ``~/.minari/datasets``), as Minari's own.
 """
 
 from __future__ import annotations
@@ -47,15 +52,16 @@ __all__ = [
     "check_new",
     "dataset_path",
     "datasets_root",
+    "info_column",
     "open_dataset",
     "require_minari",
     "write_dataset",
 ]
 
 #: Version of the step layout above (``metadata["dexgrip"]["layout"]``).
-LAYOUT_VERSION = 1
-#: Actions buffered in memory before they are written (Minari rewrites its metadata per write).
-WRITE_BATCH_STEPS = 2000
+LAYOUT_VERSION = 2
+#: Minari's HDF5 file in a dataset's ``data/`` folder.
+_MAIN_FILE = "main_data.hdf5"
 _MINARI_HINT = 'pip install "dexgrip[dataset]"'
 
 
@@ -196,20 +202,77 @@ class EpisodeRecord:
             cols[k] = _column(values)
         return _nest(cols)
 
-    def buffer(self, episode_id: int, seed: int | None) -> Any:
-        """Minari's ``EpisodeBuffer`` of this episode."""
-        from minari.data_collector import EpisodeBuffer  # optional: the dataset extra
+    def arrays(self) -> dict[str, np.ndarray]:
+        """Minari's five step arrays of this episode."""
+        return {
+            "observations": np.stack(self.observations),
+            "actions": np.stack(self.actions),
+            "rewards": np.asarray(self.rewards, dtype=np.float64),
+            "terminations": np.asarray(self.terminations, dtype=np.bool_),
+            "truncations": np.asarray(self.truncations, dtype=np.bool_),
+        }
 
-        return EpisodeBuffer(
-            id=episode_id,
-            seed=seed,
-            observations=np.stack(self.observations),
-            actions=np.stack(self.actions),
-            rewards=self.rewards,
-            terminations=self.terminations,
-            truncations=self.truncations,
-            infos=self.infos_columns(),
-        )
+
+def _numeric(value: Any) -> bool:
+    return isinstance(value, np.ndarray) and value.dtype.kind in "bif"
+
+
+def _structured(columns: Mapping[str, np.ndarray]) -> np.ndarray:
+    """Equal-length columns as one structured array, a field per column."""
+    dtype = np.dtype([(k, c.dtype, c.shape[1:]) for k, c in columns.items()])
+    out = np.empty(len(next(iter(columns.values()))), dtype=dtype)
+    for k, c in columns.items():
+        out[k] = c
+    return out
+
+
+def packed(tree: Mapping[str, Any]) -> dict[str, Any]:
+    """``tree``'s sub-dicts whose columns are all numeric as structured arrays (one HDF5
+    dataset each instead of one per column); names and deeper dicts stay as they are."""
+    out: dict[str, Any] = {}
+    for k, v in tree.items():
+        if isinstance(v, Mapping):
+            v = packed(v)
+            if v and all(_numeric(c) for c in v.values()):
+                v = _structured(v)
+        out[k] = v
+    return out
+
+
+def info_column(infos: Mapping[str, Any], group: str, name: str) -> np.ndarray | None:
+    """Column ``infos[group][name]`` of a loaded episode, None where absent; ``infos[group]``
+    is a structured array (layout 2) or a dict (layout 1, other writers)."""
+    part = infos.get(group)
+    if isinstance(part, np.ndarray):
+        return np.asarray(part[name]) if name in (part.dtype.names or ()) else None
+    column = part.get(name) if isinstance(part, Mapping) else None
+    return None if column is None else np.asarray(column)
+
+
+def _write_tree(group: Any, tree: Mapping[str, Any]) -> None:
+    import h5py  # optional: the dataset extra
+
+    for key, value in tree.items():
+        if isinstance(value, Mapping):
+            _write_tree(group.create_group(key), value)
+        elif isinstance(value, list):  # names (see _column)
+            group.create_dataset(key, data=value, dtype=h5py.string_dtype("utf-8"))
+        else:
+            group.create_dataset(key, data=value)
+
+
+def _write_episode(
+    file: Any, episode_id: int, record: EpisodeRecord, seed: int | None, meta: Mapping[str, Any]
+) -> None:
+    """One episode in Minari's HDF5 layout: group ``episode_{id}`` with attributes ``id``,
+    ``seed``, ``total_steps`` and the episode metadata, the five step arrays and ``infos``."""
+    group = file.create_group(f"episode_{episode_id}")
+    group.attrs.update({"id": episode_id, "total_steps": len(record), **flatten(meta)})
+    if seed is not None:
+        group.attrs["seed"] = seed
+    for key, data in record.arrays().items():
+        group.create_dataset(key, data=data)
+    _write_tree(group.create_group("infos"), packed(record.infos_columns()))
 
 
 # --- datasets ---------------------------------------------------------------------------------
@@ -261,10 +324,10 @@ def write_dataset(
 ) -> Any:
     """Write ``(record, reset seed, episode metadata)`` items as Minari dataset ``dataset_id``.
 
-    The episodes go into a temporary folder beside the dataset's, which replaces it only when
-    all are written (an interrupted recording leaves no dataset). ``env``: the env they were
-    recorded on (its spec and spaces are stored). ``metadata`` goes to
-    ``metadata["dexgrip"]``. An existing dataset is a :class:`DatasetError` unless ``force``.
+    The episodes are written as they come, into a temporary folder beside the dataset's, which
+    replaces it only when all are written (an interrupted recording leaves no dataset).
+    ``env``: the env they were recorded on (its spec and spaces are stored). ``metadata`` goes
+    to ``metadata["dexgrip"]``. An existing dataset is a :class:`DatasetError` unless ``force``.
     Returns the :class:`minari.MinariDataset`.
     """
     minari = require_minari()
@@ -298,17 +361,20 @@ def write_dataset(
                 "dexgrip": jsonable(dict(metadata)),
             }
         )
-        episode_meta, batch, batch_steps = [], [], 0
-        for i, (record, seed, meta) in enumerate(episodes):
-            batch.append(record.buffer(i, seed))
-            batch_steps += len(record)
-            episode_meta.append(flatten(meta))
-            if batch_steps >= WRITE_BATCH_STEPS:  # one file update per batch, not per episode
-                storage.update_episodes(batch)
-                batch, batch_steps = [], 0
-        if batch:
-            storage.update_episodes(batch)
-        storage.update_episode_metadata(episode_meta)
+        import h5py  # optional: checked by require_minari()
+
+        episodes_done, steps = 0, 0
+        with h5py.File(Path(storage.data_path) / _MAIN_FILE, "a", track_order=True) as file:
+            for i, (record, seed, meta) in enumerate(episodes):
+                _write_episode(file, i, record, seed, meta)
+                episodes_done, steps = i + 1, steps + len(record)
+        storage.update_metadata(
+            {
+                "total_episodes": episodes_done,
+                "total_steps": steps,
+                "dataset_size": storage.get_size(),
+            }
+        )
         if final.exists():
             shutil.rmtree(final)
         os.replace(tmp, final)

@@ -31,7 +31,7 @@ from dexgrip.envs.actions import PAUSE_ACTION
 from dexgrip.envs.observations import agent_observation
 from dexgrip.envs.scripted import HandCodedSkill
 from dexgrip.envs.shaping import SkillShaping
-from dexgrip.training.datasets import DatasetError, open_dataset
+from dexgrip.training.datasets import DatasetError, info_column, open_dataset
 
 __all__ = [
     "PAUSE_ACTION",
@@ -74,8 +74,8 @@ def _shaped(env: Any, episode: Any) -> np.ndarray:
     infos = episode.infos
     levels = np.asarray(infos["levels"])[1:]
     dropped = np.asarray(infos["dropped"], dtype=bool)[1:]
-    progress = infos.get("reward_terms", {}).get("progress")
-    progress = None if progress is None else np.asarray(progress, dtype=np.float64)[1:]
+    progress = info_column(infos, "reward_terms", "progress")
+    progress = None if progress is None else progress.astype(np.float64)[1:]
     rewards, since_grasp = [], 0
     for t, (reward, term) in enumerate(zip(episode.rewards, episode.terminations, strict=True)):
         terms = {} if progress is None or np.isnan(progress[t]) else {"progress": progress[t]}

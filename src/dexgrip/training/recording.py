@@ -26,6 +26,7 @@ from dexgrip.hierarchy.rule import QuadrantRulePolicy
 from dexgrip.training.datasets import LAYOUT_VERSION, EpisodeRecord, write_dataset
 
 __all__ = [
+    "READING_ALIASES",
     "GaitPolicy",
     "HighLevelPolicy",
     "RandomActions",
@@ -155,17 +156,37 @@ class RandomActions:
         return {"seed": self.seed}
 
 
+#: Env info entries that repeat a field of the sensors' reading (info key -> field); a
+#: dataset keeps them once, in ``infos["sensors"]``.
+READING_ALIASES = {
+    "height": "ball_height",
+    "ball_quat": "ball_quat",
+    "ball_euler": "ball_euler",
+    "gyro": "gyro",
+    "time": "time",
+}
+
+
 def step_info(env: Any, info: Mapping[str, Any]) -> dict[str, Any]:
     """What a dataset stores of one step: the env's info without ``physics`` (episode
-    metadata), the sensors' reading (``sensors``) and, where the backend has it, the ground
-    truth at the same instant (``truth``)."""
+    metadata) and without the entries that repeat the reading (:data:`READING_ALIASES`), the
+    sensors' reading (``sensors``) and, where the backend has it, the ground truth at the same
+    instant (``truth``)."""
     base = env.unwrapped
+    reading = base.reading
     out = {k: v for k, v in info.items() if k != "physics"}
-    if base.reading is not None:
-        out["sensors"] = base.reading
+    if reading is not None:
+        for key, field in READING_ALIASES.items():
+            if key in out and _same(out[key], getattr(reading, field)):
+                del out[key]
+        out["sensors"] = reading
     if getattr(base.backend, "supports_ground_truth", False):
         out["truth"] = base.backend.ground_truth()
     return out
+
+
+def _same(a: Any, b: Any) -> bool:
+    return a is b or np.array_equal(np.asarray(a), np.asarray(b), equal_nan=True)
 
 
 def _profile_name(backend: Any) -> str:
