@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import dexgrip  # noqa: F401  (registers the envs)
-from dexgrip.envs.observations import AgentView, agent_observation
+from dexgrip.envs.observations import AgentView, agent_observation, agent_observation_space
 from dexgrip.envs.shaping import SkillShaping
 from dexgrip.envs.skill_env import SkillEnv
 from dexgrip.envs.starts import SkillStarts
@@ -64,10 +64,43 @@ def test_the_wrappers_compose_on_a_bare_skill_env() -> None:
 def test_one_definition_of_the_both_view() -> None:
     obs = np.arange(12) % 5
     levels = (np.arange(12) + 1) % 5
-    both = agent_observation(obs, levels, "both")
+    both = agent_observation(obs, {"levels": levels}, "both")
     assert both.dtype == np.int64 and both.shape == (24,)
     np.testing.assert_array_equal(both, np.concatenate([obs, levels]))
     assert agent_observation(obs, None, "measured") is obs
+    with pytest.raises(ValueError, match="needs the step's info"):
+        agent_observation(obs, None, "both")
+
+
+@pytest.mark.parametrize(
+    ("lift", "gyro", "bins"),
+    [
+        (-0.001, (0.0, 0.0, 0.0), (0, 0)),  # below the lifting threshold, still
+        (0.0, (0.2, 0.0, 0.0), (1, 1)),  # on the edges: the upper bin
+        (0.012, (0.0, 0.6, 0.8), (2, 2)),  # 1 rad/s
+        (0.05, (3.0, 0.0, 0.0), (3, 3)),
+        (float("nan"), (float("nan"), 0.0, 0.0), (0, 0)),  # a glitch: the first bin
+    ],
+)
+def test_the_sensed_view_bins_lift_and_rate(
+    lift: float, gyro: tuple[float, float, float], bins: tuple[int, int]
+) -> None:
+    obs, levels = np.arange(12) % 5, (np.arange(12) + 2) % 5
+    info = {"levels": levels, "lift": lift, "gyro": np.array(gyro)}
+    view = agent_observation(obs, info, "sensed")
+    assert view.dtype == np.int64 and view.shape == (26,)
+    np.testing.assert_array_equal(view[:24], agent_observation(obs, info, "both"))
+    assert tuple(view[24:]) == bins
+    space = agent_observation_space(SkillEnv("rotate_left").observation_space, "sensed")
+    assert space.contains(view) and tuple(space.nvec[24:]) == (4, 4)
+
+
+def test_the_env_reports_the_lift_the_sensed_view_bins() -> None:
+    env = SkillEnv("lift")
+    _, info = env.reset(seed=0)
+    assert info["lift"] < 0  # on the seat, below the lifting threshold
+    assert info["lift"] == pytest.approx(info["height"] - env.lift_height)  # upright: +1
+    env.close()
 
 
 @pytest.mark.parametrize(("old", "new"), [("gamma", "lift_height"), ("epsilon", "step_reward")])

@@ -200,3 +200,24 @@ def test_min_visits_survives_a_manifest_round_trip(tmp_path: Path) -> None:
     loaded[5].begin()
     options[5].begin()
     assert loaded[5].act(obs) == options[5].act(obs) == HandCodedSkill("rotate_right").act()
+
+
+def test_a_sensed_option_follows_the_gait_by_its_commanded_levels() -> None:
+    """The ``sensed`` view (measured, commanded, two sensor bins): the baseline reads the
+    commanded levels at values 12-23, whatever the measured levels and the bins say."""
+    from dexgrip.hierarchy.options import SKILL_SENSED_OBSERVATION_SPACE
+
+    skill = "rotate_right"
+    agent = QLambda(
+        SKILL_SENSED_OBSERVATION_SPACE, SKILL_ACTION_SPACE, alpha=0.1, gamma=0.9, epsilon=0.1
+    )
+    agent.count_visit(0, 0)  # counts, but none in the states below
+    option = Option(skill, agent, observation="sensed", min_visits=3)
+    option.begin()
+    gait, levels, rng = HandCodedSkill(skill), GRASP.copy(), np.random.default_rng(1)
+    for _ in range(10):
+        measured = rng.integers(0, N_LEVELS, 12)  # stalled fingers: anything
+        obs = np.concatenate([measured, levels, rng.integers(0, 4, 2)])
+        action = option.act(obs)
+        assert action == gait.act()
+        levels = _roll(levels, action, skill)

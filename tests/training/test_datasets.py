@@ -180,7 +180,7 @@ def test_infos_store_each_value_once_as_structured_arrays(_root: Path) -> None:
     with h5py.File(Path(ds.storage.data_path) / "main_data.hdf5", "r") as f:
         infos = f["episode_0/infos"]
         assert set(infos) == {
-            "angle_change", "dropped", "touching_bottom", "levels",
+            "angle_change", "dropped", "touching_bottom", "levels", "lift",
             "reward_terms", "sensors", "truth",
         }  # fmt: skip
         assert all(isinstance(infos[k], h5py.Dataset) for k in ("sensors", "truth"))

@@ -16,7 +16,7 @@ pytest.importorskip("h5py")
 
 from dexgrip.envs.observations import agent_observation
 from dexgrip.training.datasets import DatasetError, open_dataset
-from dexgrip.training.demonstrations import _shaped, dataset_rollouts
+from dexgrip.training.demonstrations import _shaped, _step_infos, dataset_rollouts
 from dexgrip.training.recording import GaitPolicy, RandomActions, record
 from dexgrip.training.skill_config import default_config
 from dexgrip.training.skill_eval import evaluate_skill
@@ -39,8 +39,10 @@ def _record(dataset_id: str, policy: object, steps: int, seed: int, skill: str =
         env.close()
 
 
-@pytest.mark.parametrize("policy", ["gait", "random"])
-def test_dataset_steps_get_the_training_envs_shaping_and_view(policy: str) -> None:
+@pytest.mark.parametrize(("policy", "observation"), [("gait", "both"), ("random", "sensed")])
+def test_dataset_steps_get_the_training_envs_shaping_and_view(
+    policy: str, observation: str
+) -> None:
     """The recorded episode, stepped again through the training env (``SkillStarts`` without
     start variation: its reset seed is the recorder's first episode seed), earns the rewards
     and shows the observations the dataset's are turned into."""
@@ -51,7 +53,7 @@ def test_dataset_steps_get_the_training_envs_shaping_and_view(policy: str) -> No
     ep = ds[0]
     env = make_skill_env(
         SKILL, drop_penalty=-100.0, progress_clip=5.0, grasp_bonus=3.0, max_steps=100,
-        observation="both",
+        observation=observation,
     )  # fmt: skip
     try:
         obs, _ = env.reset(seed=11)
@@ -62,10 +64,12 @@ def test_dataset_steps_get_the_training_envs_shaping_and_view(policy: str) -> No
             views.append(obs)
         shaped = _shaped(env, ep)
         np.testing.assert_allclose(shaped, rewards, rtol=0, atol=1e-9)
-        levels = ep.infos["levels"]
+        step_infos = _step_infos(ep.infos, observation, "the dataset")
         for t, view in enumerate(views):
-            mine = agent_observation(ep.observations[t], levels[t], "both")
+            mine = agent_observation(ep.observations[t], step_infos[t], observation)
             np.testing.assert_array_equal(mine, view)
+        if observation == "sensed":  # the ball moved: its bins are not all the first
+            assert np.asarray(views)[:, 24:].any()
         extra = shaped - ep.rewards
         raw = ep.infos["reward_terms"]["progress"][1:]
         clipped = np.clip(raw, -5.0, 5.0) - raw
@@ -73,9 +77,10 @@ def test_dataset_steps_get_the_training_envs_shaping_and_view(policy: str) -> No
             assert np.isclose(extra - clipped, 3.0, atol=1e-9).any() and (clipped != 0).any()
         else:  # random actions drop the ball
             assert ep.terminations[-1] and extra[-1] <= -100.0
-        agent = make_agent(env, default_config(SKILL))
+        agent = make_agent(env, default_config(SKILL, observation=observation))
         (rollout,) = dataset_rollouts(ds, env, agent, SKILL, 1)
         assert [t[1] for t in rollout] == list(ep.actions)
+        assert [t[0] for t in rollout] == [agent.indexer(v) for v in views[:-1]]
         np.testing.assert_allclose([t[2] for t in rollout], shaped)
     finally:
         env.close()
@@ -115,3 +120,11 @@ def test_a_replayed_transition_counts_one_visit_however_many_sweeps() -> None:
     assert agent.visits(0).tolist() == [0, 2, 0]
     assert agent.visits(1).tolist() == [0, 0, 1]
     assert agent.q_values(1)[2] > 0  # and the sweeps did learn
+
+
+def test_a_dataset_without_the_sensors_cannot_seed_a_sensed_agent() -> None:
+    levels = np.zeros((3, 12), dtype=np.int64)
+    old = {"levels": levels, "gyro": np.zeros((3, 3))}  # layout 1: no lift
+    with pytest.raises(DatasetError, match="no IR lift and IMU rate .*record it again"):
+        _step_infos(old, "sensed", "dexgrip/x/old-v0")
+    assert [i.keys() for i in _step_infos(old, "both", "dexgrip/x/old-v0")] == [{"levels"}] * 3

@@ -291,7 +291,8 @@ def load_skill_policy(agent: Path | None, skill: str) -> tuple[Any, str]:
     The skill and observation mode are read from ``SKILL.json`` beside the agent (a run's
     ``skills/``) or ``config.json`` in its folder (``train-skill``); a file trained for another
     skill, or one that is not a skill agent, is a :class:`CliError`. Without a record the mode
-    is inferred: 24 observed levels = ``"both"``, 12 = ``"measured"``.
+    is inferred from the agent's observation space (26 values = ``"sensed"``, 24 = ``"both"``,
+    12 = ``"measured"``).
     """
     if agent is None:
         from dexgrip.envs.scripted import HandCodedSkill  # (here: not with the parser)

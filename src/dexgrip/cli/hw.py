@@ -346,13 +346,13 @@ def cmd_run(args: argparse.Namespace) -> int:
             try:
                 for ep in range(args.episodes):
                     obs, info = env.reset(seed=args.seed + ep)
-                    obs = agent_observation(obs, info["levels"], mode)
+                    obs = agent_observation(obs, info, mode)
                     if hasattr(policy, "reset"):
                         policy.reset()
                     turned, n, info = 0.0, 0, {}
                     for _ in range(args.steps):
                         obs, _, term, trunc, info = env.step(policy.act(obs, greedy=True))
-                        obs = agent_observation(obs, info["levels"], mode)
+                        obs = agent_observation(obs, info, mode)
                         turned += float(info.get("angle_change", 0.0))
                         n += 1
                         if term or trunc:

@@ -123,7 +123,7 @@ def _skill_episode(args: argparse.Namespace, backend: Any) -> str:
     try:
         opts = {"posture": args.start} if args.start else None
         obs, info = env.reset(seed=args.seed, options=opts)
-        obs = agent_observation(obs, info["levels"], mode)
+        obs = agent_observation(obs, info, mode)
         if hasattr(policy, "reset"):
             policy.reset()
         backend.recording = True
@@ -131,7 +131,7 @@ def _skill_episode(args: argparse.Namespace, backend: Any) -> str:
         turned, steps, info = 0.0, 0, {}
         for _ in range(args.steps):
             obs, _, term, trunc, info = env.step(policy.act(obs, greedy=True))
-            obs = agent_observation(obs, info["levels"], mode)
+            obs = agent_observation(obs, info, mode)
             turned += float(info.get("angle_change", 0.0))
             steps += 1
             if term or trunc:

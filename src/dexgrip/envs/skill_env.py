@@ -459,6 +459,7 @@ class SkillEnv(gym.Env[np.ndarray, np.int64]):
     ) -> dict[str, Any]:
         return {
             "height": state.ball_height,
+            "lift": self._lift(state.ball_height, self.lift_height),
             "ball_quat": state.ball_quat,
             "ball_euler": state.ball_euler,
             "gyro": state.gyro,

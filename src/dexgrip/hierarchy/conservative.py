@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from dexgrip.constants import N_ACTORS
 from dexgrip.envs.actions import PAUSE_ACTION
 from dexgrip.envs.levels import N_LEVELS
 from dexgrip.envs.scripted import SCRIPTS
@@ -129,9 +130,9 @@ class SafeImprovement:
         self._left_from.clear()
 
     def choose(self, obs: np.ndarray, q: np.ndarray, visits: np.ndarray) -> int:
-        """The action in ``obs`` (measured then commanded levels), given the agent's values
-        ``q`` and visit counts ``visits`` there."""
-        commanded = obs[len(obs) // 2 :]
+        """The action in ``obs`` (measured then commanded levels, then any others), given the
+        agent's values ``q`` and visit counts ``visits`` there."""
+        commanded = obs[N_ACTORS : 2 * N_ACTORS]
         gait = self.gait.action(commanded)
         key = np.asarray(commanded, dtype=np.int8).tobytes()
         action = gait if key in self._left_from else spibb_action(q, visits, gait, self.min_visits)

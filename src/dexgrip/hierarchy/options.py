@@ -62,7 +62,7 @@ from __future__ import annotations
 import hashlib
 import numbers
 import os
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any, Protocol
@@ -77,7 +77,12 @@ from dexgrip.agents.base import BaseAgent
 from dexgrip.constants import CONTROL_PERIOD_S, N_ACTORS, SKILLS
 from dexgrip.envs.actions import N_ACTIONS
 from dexgrip.envs.levels import N_LEVELS
-from dexgrip.envs.observations import OPTION_VIEWS, agent_observation, agent_observation_space
+from dexgrip.envs.observations import (
+    COMMANDED_VIEWS,
+    OPTION_VIEWS,
+    agent_observation,
+    agent_observation_space,
+)
 from dexgrip.envs.scripted import HandCodedSkill
 from dexgrip.hierarchy.conservative import SafeImprovement
 from dexgrip.hierarchy.observation import HighLevelState
@@ -118,11 +123,14 @@ SAFE_MANIFEST_VERSION = 2
 SKILL_OBSERVATION_SPACE = spaces.MultiDiscrete([N_LEVELS] * N_ACTORS)
 #: ... or, for ``observation="both"``, measured then commanded levels.
 SKILL_BOTH_OBSERVATION_SPACE = agent_observation_space(SKILL_OBSERVATION_SPACE, "both")
+#: ... or, for ``observation="sensed"``, those and the ball's sensors, binned.
+SKILL_SENSED_OBSERVATION_SPACE = agent_observation_space(SKILL_OBSERVATION_SPACE, "sensed")
 SKILL_ACTION_SPACE = spaces.Discrete(N_ACTIONS)
 #: Observation mode -> the space a skill agent of that mode observes.
 SKILL_OBSERVATION_SPACES = {
     "measured": SKILL_OBSERVATION_SPACE,
     "both": SKILL_BOTH_OBSERVATION_SPACE,
+    "sensed": SKILL_SENSED_OBSERVATION_SPACE,
 }
 
 
@@ -185,13 +193,14 @@ class Option:
             by a few degrees: a target near a quadrant's diagonal crosses it on them, and a
             stop there would hand the same state back.
         observation: what the policy sees: ``"measured"`` (12 measured levels, the paper's
-            state) or ``"both"`` (measured then commanded levels, 24 values).
+            state), ``"both"`` (measured then commanded levels, 24 values) or ``"sensed"``
+            (those and the ball's IR lift and IMU rate, binned, 26 values).
         min_visits: 0: a learned policy takes its greedy action. N >= 1: safe improvement over
             the skill's gait (:mod:`dexgrip.hierarchy.conservative`): the gait's action unless
             the agent took it at least N times in that state while learning, else the
             best-valued action among those taken that often, leaving the gait at most once
             from each commanded posture in a run. Needs a tabular agent that counted its
-            visits and ``observation="both"``.
+            visits and ``observation="both"`` or ``"sensed"``.
         source: ``"agent"`` (a saved agent) or ``"hand_coded"``.
     """
 
@@ -290,7 +299,7 @@ class Option:
             raise ValueError(f"{where} weighs a learned agent against its gait; a gait has none")
         if isinstance(self.policy, SettingsOnlyPolicy):
             return
-        if self.observation != "both":
+        if self.observation not in COMMANDED_VIEWS:
             raise ValueError(
                 f"{where} needs the commanded levels to follow the gait; use observation='both'"
             )
@@ -334,9 +343,10 @@ class Option:
         other_axis = (state.quadrant - own) % 2 == 1
         return other_axis and state.elevation >= self.stop_beside_top
 
-    def policy_observation(self, obs: np.ndarray, levels: np.ndarray) -> np.ndarray:
-        """What the frozen policy is fed: measured levels, or measured + commanded."""
-        return agent_observation(obs, levels, self.observation)
+    def policy_observation(self, obs: np.ndarray, info: Mapping[str, Any]) -> np.ndarray:
+        """What the frozen policy is fed from a step's ``obs`` and ``info``: measured levels,
+        measured + commanded, or those and the ball's sensors, binned (``"sensed"``)."""
+        return agent_observation(obs, info, self.observation)
 
     def can_start(self, held: bool, on_top: bool = False) -> bool:
         """Whether the option may start with the ball held (True) or down (False), the target

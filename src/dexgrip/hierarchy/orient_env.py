@@ -317,7 +317,7 @@ class OrientEnv(gym.Env[np.int64, np.int64]):
         option.begin()
         hl, steps, acted, fell, ended = before, 0, 0, False, False
         while True:  # acted: the policy's actions, on which its cycle and max_steps count
-            action = option.act(option.policy_observation(obs, info["levels"]))
+            action = option.act(option.policy_observation(obs, info))
             obs, terminated, info, hl = self._step_observed(env, action)
             steps, acted = steps + 1, acted + 1
             at_home = bool(np.array_equal(info["levels"], self.home_levels))

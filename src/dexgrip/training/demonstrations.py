@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import os
 import time
+from collections.abc import Mapping
 from typing import Any
 
 import gymnasium as gym
@@ -67,6 +68,21 @@ def _check_source(dataset: Any, skill: str, source: str) -> None:
         )
 
 
+def _step_infos(infos: Mapping[str, Any], view: str, source: str) -> list[dict[str, Any]]:
+    """Per step, the info entries that the agent's ``view`` is built from."""
+    columns = {"levels": np.asarray(infos["levels"])}
+    if view == "sensed":
+        gyro = info_column(infos, "sensors", "gyro")
+        if "lift" not in infos or gyro is None:
+            raise DatasetError(
+                f"dataset {source} has no IR lift and IMU rate in its infos for "
+                "observation='sensed'; record it again with this dexgrip"
+            )
+        columns.update(lift=np.asarray(infos["lift"]), gyro=gyro)
+    n = len(columns["levels"])
+    return [{k: c[t] for k, c in columns.items()} for t in range(n)]
+
+
 def _shaped(env: Any, episode: Any) -> np.ndarray:
     """The episode's rewards with the training env's shaping (:meth:`SkillShaping.shape`),
     step by step as the env would have paid them."""
@@ -104,10 +120,8 @@ def dataset_rollouts(
     rollouts = []
     for episode in dataset.iterate_episodes(dataset.episode_indices[:episodes]):
         obs = np.asarray(episode.observations)
-        levels = np.asarray(episode.infos["levels"])
-        states = [
-            agent.indexer(agent_observation(obs[t], levels[t], view)) for t in range(len(obs))
-        ]
+        infos = _step_infos(episode.infos, view, source)
+        states = [agent.indexer(agent_observation(obs[t], infos[t], view)) for t in range(len(obs))]
         rewards = _shaped(env, episode)
         rollouts.append(
             [

@@ -13,6 +13,7 @@ from collections.abc import Callable
 from dataclasses import replace
 
 from dexgrip.constants import SKILLS
+from dexgrip.envs.observations import COMMANDED_VIEWS
 from dexgrip.hierarchy import Option, OptionSet, OptionSetError
 from dexgrip.hierarchy.options import SKILL_OBSERVATION_SPACES, SettingsOnlyPolicy
 from dexgrip.training.config import ConfigError, PipelineConfig, SkillOverrides
@@ -69,7 +70,7 @@ def _check_min_visits(cfg: PipelineConfig) -> None:
             f"{cfg.skills!r}; set run.skills = 'learned' or run.min_visits = 0"
         )
     modes = {s: str(cfg.skill_config(s).observation) for s in SKILLS}
-    other = {s: m for s, m in modes.items() if m != "both"}
+    other = {s: m for s, m in modes.items() if m not in COMMANDED_VIEWS}
     if other:
         skill, mode = next(iter(other.items()))
         raise ConfigError(

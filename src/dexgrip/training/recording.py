@@ -70,7 +70,7 @@ class GaitPolicy:
 
 
 class SkillAgentPolicy:
-    """A saved skill agent, greedy, on its observation (``measured``, ``commanded``, ``both``)."""
+    """A saved skill agent, greedy, on its observation (one of ``AGENT_VIEWS``)."""
 
     name = "agent"
 
@@ -83,7 +83,7 @@ class SkillAgentPolicy:
         pass
 
     def act(self, obs: Any, info: Mapping[str, Any]) -> int:
-        view = agent_observation(obs, info.get("levels"), self.observation)
+        view = agent_observation(obs, info, self.observation)
         return int(self.agent.act(view, greedy=True))
 
     def describe(self) -> dict[str, Any]:

@@ -102,7 +102,7 @@ def skill_metrics(
             option.begin()
             turned, steps = 0.0, 0
             for _ in range(SKILL_STEPS):
-                action = option.act(option.policy_observation(obs, info["levels"]))
+                action = option.act(option.policy_observation(obs, info))
                 obs, _, terminated, truncated, info = env.step(action)
                 turned += info["angle_change"]
                 steps += 1

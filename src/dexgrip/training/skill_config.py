@@ -141,7 +141,8 @@ class SkillTrainingConfig:
         cost_tasks: ``"task"`` only: tasks of the gaits' hierarchy that measure the cost to go.
         observation: what the agent sees: ``"measured"`` (the env's observation, the level
             nearest each measured actor position, as in the paper), ``"commanded"`` (the
-            commanded levels, ``info["levels"]``) or ``"both"`` (24 levels). See
+            commanded levels, ``info["levels"]``), ``"both"`` (24 levels) or ``"sensed"``
+            (24 levels, then the ball's IR lift and IMU rate, binned). See
             :data:`~dexgrip.envs.observations.AGENT_VIEWS`.
         seed: seed of the agent, the env and the start sampler.
     """

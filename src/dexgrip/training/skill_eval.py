@@ -245,12 +245,12 @@ class _Chain:
         if hasattr(policy, "reset"):
             policy.reset()
         obs, info = env.continue_episode()
-        obs = agent_observation(obs, info["levels"], view)
+        obs = agent_observation(obs, info, view)
         self.options += 1
         lo, n = steps
         for k in range(n):
             obs, _, term, _, info = env.step(policy.act(obs, greedy=True))
-            obs = agent_observation(obs, info["levels"], view)
+            obs = agent_observation(obs, info, view)
             self.turned[skill] += info["angle_change"]
             self.acts[skill] += 1
             if term:
