@@ -2,8 +2,11 @@
 
 python tools/skills_in_context.py RUN [--episodes 60] [--explore 0.3] [--seed 4242]
                                  [--learned home_at_end=false ...] [--only SKILL ...]
+                                 [--observation VIEW]
 
-For the gaits alone and then for each skill of ``RUN/skills`` swapped in alone (the other
+``RUN``: a run folder (its ``skills/`` and config), or a folder of ``SKILL.npz`` files as
+``dexgrip train-skill --out`` writes them (with the default run config). For the gaits alone
+and then for each skill of ``RUN/skills`` swapped in alone (the other
 seven stay gaits), ``--episodes`` tasks of ``dexgrip/Orient-v0`` from ``--seed`` are run by
 the hand-coded high level with ``--explore`` random options
 (``dexgrip.training.qualify.trial_in_context``, the trial that qualification runs, without
@@ -14,7 +17,8 @@ paired difference of low-level actions per task with the sign test's one-sided p
 (``dexgrip.training.qualify.compare``). The learned options are frozen as today's
 ``dexgrip.training.freezing.learned_option`` freezes them (a run frozen before
 ``home_at_end`` ended them with ``--learned home_at_end=false --learned
-stop_at_home=true``), with the ``--learned`` changes.
+stop_at_home=true``), with the ``--learned`` changes; ``--observation`` is the view they
+are fed (default: each skill's in the config).
 """
 
 from __future__ import annotations
@@ -26,10 +30,20 @@ from pathlib import Path
 
 import numpy as np
 
+from dexgrip.agents import load_agent
 from dexgrip.constants import SKILLS
-from dexgrip.hierarchy import OptionSet, hand_coded_option
-from dexgrip.training.pipeline import learned_option, load_run_config
+from dexgrip.envs.observations import OPTION_VIEWS
+from dexgrip.hierarchy import Option, OptionSet, hand_coded_option
+from dexgrip.training.config import PipelineConfig
+from dexgrip.training.pipeline import load_run_config
 from dexgrip.training.qualify import compare, trial_in_context
+from dexgrip.training.run_folder import RunFolderError
+
+
+def learned(skills_dir: Path, skill: str, cfg: PipelineConfig, view: str | None) -> Option:
+    """``skill``'s learned option as the pipeline freezes it, fed ``view`` if given."""
+    agent = load_agent(skills_dir / f"{skill}.npz")
+    return Option(skill, agent, **cfg.learned_option_kwargs(skill, observation=view))
 
 
 def main() -> None:
@@ -47,15 +61,19 @@ def main() -> None:
     parser.add_argument(
         "--only", action="append", choices=SKILLS, help="try only these skills (repeatable)"
     )
+    parser.add_argument("--observation", choices=OPTION_VIEWS, help="the learned options' view")
     args = parser.parse_args()
     changes = {}
     for item in args.learned:
         key, _, value = item.partition("=")
         changes[key] = json.loads(value)
-    skills_dir = args.run / "skills"
-    if not skills_dir.is_dir():
-        parser.error(f"{skills_dir} does not exist: give a run made with learned skills")
-    cfg = load_run_config(args.run)
+    skills_dir = args.run / "skills" if (args.run / "skills").is_dir() else args.run
+    if not any(skills_dir.glob("*.npz")):
+        parser.error(f"{skills_dir} holds no skill agents: give a run made with learned skills")
+    try:
+        cfg = load_run_config(args.run)
+    except RunFolderError:  # a train-skill folder: its config.json is a skill's
+        cfg = PipelineConfig()
     overrides = dict(cfg.option)
 
     hand = [hand_coded_option(s, **overrides) for s in SKILLS]
@@ -68,7 +86,9 @@ def main() -> None:
     gaits = None
     for name in ("gaits only", *(args.only or SKILLS)):
         options = [
-            dataclasses.replace(learned_option(skills_dir, s, cfg), **changes) if s == name else o
+            dataclasses.replace(learned(skills_dir, s, cfg, args.observation), **changes)
+            if s == name
+            else o
             for s, o in zip(SKILLS, hand, strict=True)
         ]
         trial = trial_in_context(
