@@ -18,7 +18,7 @@ paired difference of low-level actions per task with the sign test's one-sided p
 ``dexgrip.training.freezing.learned_option`` freezes them (a run frozen before
 ``home_at_end`` ended them with ``--learned home_at_end=false --learned
 stop_at_home=true``), with the ``--learned`` changes; ``--observation`` is the view they
-are fed (default: each skill's in the config).
+are fed (default: the one each agent was trained on).
 """
 
 from __future__ import annotations
@@ -34,6 +34,7 @@ from dexgrip.agents import load_agent
 from dexgrip.constants import SKILLS
 from dexgrip.envs.observations import OPTION_VIEWS
 from dexgrip.hierarchy import Option, OptionSet, hand_coded_option
+from dexgrip.hierarchy.options import skill_observation_mode
 from dexgrip.training.config import PipelineConfig
 from dexgrip.training.pipeline import load_run_config
 from dexgrip.training.qualify import compare, trial_in_context
@@ -41,8 +42,10 @@ from dexgrip.training.run_folder import RunFolderError
 
 
 def learned(skills_dir: Path, skill: str, cfg: PipelineConfig, view: str | None) -> Option:
-    """``skill``'s learned option as the pipeline freezes it, fed ``view`` if given."""
+    """``skill``'s learned option as the pipeline freezes it, fed ``view`` if given, else the
+    view its agent was trained on."""
     agent = load_agent(skills_dir / f"{skill}.npz")
+    view = view or skill_observation_mode(agent.observation_space)
     return Option(skill, agent, **cfg.learned_option_kwargs(skill, observation=view))
 
 

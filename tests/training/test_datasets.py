@@ -170,10 +170,13 @@ def test_infos_store_each_value_once_as_structured_arrays(_root: Path) -> None:
     env = gym.make("dexgrip/Skill-v0", skill="lower")
     try:
         record("dexgrip/lower/gait-v0", env, GaitPolicy("lower"), 12, seed=4)
-        _, info = env.reset(seed=4)
-        reading = env.unwrapped.reading
-        for key, field in READING_ALIASES.items():  # the aliases are what the env repeats
-            np.testing.assert_array_equal(info[key], getattr(reading, field))
+        obs, info = env.reset(seed=4)
+        first, gait = dict(info), GaitPolicy("lower")
+        for _ in range(4):  # the aliases are what the env repeats, at every step
+            reading = env.unwrapped.reading
+            for key, field in READING_ALIASES.items():
+                np.testing.assert_array_equal(info[key], getattr(reading, field))
+            obs, *_, info = env.step(gait.act(obs, info))
     finally:
         env.close()
     ds = open_dataset("dexgrip/lower/gait-v0")
@@ -189,7 +192,7 @@ def test_infos_store_each_value_once_as_structured_arrays(_root: Path) -> None:
     sensors = ep.infos["sensors"]
     assert sensors.dtype.names == tuple(f.name for f in dataclasses.fields(GripperState))
     assert sensors["actor_positions"].shape == (len(ep) + 1, 12)
-    np.testing.assert_array_equal(sensors["ball_height"][0], info["height"])  # same seed
+    np.testing.assert_array_equal(sensors["ball_height"][0], first["height"])  # same seed
     # info_column reads a structured array and a dict (layout 1, other writers) alike
     as_dict = {"sensors": {n: sensors[n] for n in sensors.dtype.names}}
     for infos_ in (ep.infos, as_dict):
@@ -218,3 +221,14 @@ def test_minari_reads_a_dataset_back_into_its_own_writer(_root: Path) -> None:
             for name in original.infos[group].dtype.names:  # field by field: NaN == NaN
                 np.testing.assert_array_equal(copy.infos[group][name], original.infos[group][name])
         np.testing.assert_array_equal(copy.infos["levels"], original.infos["levels"])
+
+
+def test_only_flat_spaces_are_written() -> None:
+    from dexgrip.training.datasets import write_dataset
+
+    class DictEnv:
+        observation_space = gym.spaces.Dict({"a": gym.spaces.Discrete(2)})
+        action_space = gym.spaces.Discrete(2)
+
+    with pytest.raises(DatasetError, match="observation space Dict.* not a flat array space"):
+        write_dataset("dexgrip/x/dict-v0", [], env=DictEnv(), metadata={}, description="")

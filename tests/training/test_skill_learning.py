@@ -148,19 +148,21 @@ def test_grasp_bonus_pays_once_per_gait_cycle() -> None:
         SkillTrainingConfig(grasp_bonus=-1.0)
 
 
-@pytest.mark.parametrize(("mode", "size"), [("measured", 12), ("commanded", 12), ("both", 24)])
+@pytest.mark.parametrize(
+    ("mode", "size"), [("measured", 12), ("commanded", 12), ("both", 24), ("sensed", 26)]
+)
 def test_observation_modes(mode: str, size: int) -> None:
     env = make_skill_env("rotate_left", observation=mode, max_steps=3)
     assert env.observation_space.shape == (size,)
     obs, info = env.reset(seed=0)
     assert env.observation_space.contains(obs)
     if mode != "measured":
-        np.testing.assert_array_equal(obs[-12:], info["levels"])
+        np.testing.assert_array_equal(obs[-12:] if size < 26 else obs[12:24], info["levels"])
     obs, *_, info = env.step(0)
     assert env.observation_space.contains(obs)
     env.close()
     with pytest.raises(ValueError, match="observation"):
-        agent_observation(obs, info["levels"], "pixels")
+        agent_observation(obs, info, "pixels")
 
 
 def test_drop_penalty_is_a_named_reward_term() -> None:

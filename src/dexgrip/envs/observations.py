@@ -65,7 +65,8 @@ def check_view(view: str, allowed: tuple[str, ...] = AGENT_VIEWS) -> str:
 
 def sensor_bins(info: Mapping[str, Any]) -> tuple[int, int]:
     """The ball's sensors of one step, binned: ``info["lift"]`` by :data:`LIFT_EDGES` and the
-    norm of ``info["gyro"]`` by :data:`RATE_EDGES` (a NaN reading, a sensor glitch, is bin 0)."""
+    norm of ``info["gyro"]`` by :data:`RATE_EDGES` (a NaN or infinite reading, a sensor
+    glitch, is bin 0)."""
     lift = float(info["lift"])
     rate = math.hypot(*(float(g) for g in info["gyro"]))
     return _bin(LIFT_EDGES, lift), _bin(RATE_EDGES, rate)

@@ -301,7 +301,8 @@ class Option:
             return
         if self.observation not in COMMANDED_VIEWS:
             raise ValueError(
-                f"{where} needs the commanded levels to follow the gait; use observation='both'"
+                f"{where} needs the commanded levels to follow the gait; use observation='both' "
+                "or 'sensed'"
             )
         table = getattr(self.policy, "visit_table", None)
         if table is None or table.n_rows == 0:

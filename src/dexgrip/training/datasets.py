@@ -41,6 +41,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from gymnasium import spaces
 
 from dexgrip._atomic import jsonable
 from dexgrip._version import __version__
@@ -60,6 +61,8 @@ __all__ = [
 
 #: Version of the step layout above (``metadata["dexgrip"]["layout"]``).
 LAYOUT_VERSION = 2
+#: The spaces whose episodes :func:`write_dataset` stores as plain arrays.
+_FLAT_SPACES = (spaces.Discrete, spaces.MultiDiscrete, spaces.Box)
 #: Minari's HDF5 file in a dataset's ``data/`` folder.
 _MAIN_FILE = "main_data.hdf5"
 _MINARI_HINT = 'pip install "dexgrip[dataset]"'
@@ -227,8 +230,9 @@ def _structured(columns: Mapping[str, np.ndarray]) -> np.ndarray:
 
 
 def packed(tree: Mapping[str, Any]) -> dict[str, Any]:
-    """``tree``'s sub-dicts whose columns are all numeric as structured arrays (one HDF5
-    dataset each instead of one per column); names and deeper dicts stay as they are."""
+    """``tree``'s sub-dicts (at any depth) whose entries are all numeric columns as structured
+    arrays (one HDF5 dataset each instead of one per column); a dict holding names or another
+    dict stays a group."""
     out: dict[str, Any] = {}
     for k, v in tree.items():
         if isinstance(v, Mapping):
@@ -335,6 +339,12 @@ def write_dataset(
     from minari.dataset.minari_storage import MinariStorage
     from minari.namespace import create_namespace, list_local_namespaces
 
+    for name, space in (("observation", env.observation_space), ("action", env.action_space)):
+        if not isinstance(space, _FLAT_SPACES) or len(getattr(space, "shape", ()) or ()) > 1:
+            raise DatasetError(
+                f"the {name} space {space} is not a flat array space; the dataset writer "
+                "stores Discrete, MultiDiscrete and 1-d Box spaces"
+            )
     final = check_new(dataset_id, force=force)
     namespace = dataset_id.rsplit("/", 1)[0] if "/" in dataset_id else None
     if namespace is not None and namespace not in list_local_namespaces():

@@ -75,8 +75,8 @@ def _check_min_visits(cfg: PipelineConfig) -> None:
         skill, mode = next(iter(other.items()))
         raise ConfigError(
             f"run.min_visits = {cfg.min_visits} follows the gaits by the commanded levels, but "
-            f"skill {skill} observes {mode!r}; set skill.observation = 'both' or "
-            "run.min_visits = 0"
+            f"skill {skill} observes {mode!r}; set skill.observation = 'both' (or 'sensed') "
+            "or run.min_visits = 0"
         )
 
 

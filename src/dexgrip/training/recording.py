@@ -156,8 +156,8 @@ class RandomActions:
         return {"seed": self.seed}
 
 
-#: Env info entries that repeat a field of the sensors' reading (info key -> field); a
-#: dataset keeps them once, in ``infos["sensors"]``.
+#: Env info entries that repeat a field of the sensors' reading (info key -> field): the
+#: skill env's and the task's; a dataset keeps them once, in ``infos["sensors"]``.
 READING_ALIASES = {
     "height": "ball_height",
     "ball_quat": "ball_quat",
@@ -175,18 +175,13 @@ def step_info(env: Any, info: Mapping[str, Any]) -> dict[str, Any]:
     base = env.unwrapped
     reading = base.reading
     out = {k: v for k, v in info.items() if k != "physics"}
-    if reading is not None:
-        for key, field in READING_ALIASES.items():
-            if key in out and _same(out[key], getattr(reading, field)):
-                del out[key]
+    if reading is not None:  # by key, at every step alike: a column is stored or not
+        for key in READING_ALIASES:
+            out.pop(key, None)
         out["sensors"] = reading
     if getattr(base.backend, "supports_ground_truth", False):
         out["truth"] = base.backend.ground_truth()
     return out
-
-
-def _same(a: Any, b: Any) -> bool:
-    return a is b or np.array_equal(np.asarray(a), np.asarray(b), equal_nan=True)
 
 
 def _profile_name(backend: Any) -> str:
