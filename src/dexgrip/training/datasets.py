@@ -317,6 +317,16 @@ def datasets_root() -> Path:
     return Path(get_dataset_path())
 
 
+def _check_flat_spaces(env: Any) -> None:
+    """A :class:`DatasetError` unless ``env``'s spaces are stored as plain arrays."""
+    for name, space in (("observation", env.observation_space), ("action", env.action_space)):
+        if not isinstance(space, _FLAT_SPACES) or len(getattr(space, "shape", ()) or ()) > 1:
+            raise DatasetError(
+                f"the {name} space {space} is not a flat array space; the dataset writer "
+                "stores Discrete, MultiDiscrete and 1-d Box spaces"
+            )
+
+
 def write_dataset(
     dataset_id: str,
     episodes: Iterable[tuple[EpisodeRecord, int | None, Mapping[str, Any]]],
@@ -339,12 +349,7 @@ def write_dataset(
     from minari.dataset.minari_storage import MinariStorage
     from minari.namespace import create_namespace, list_local_namespaces
 
-    for name, space in (("observation", env.observation_space), ("action", env.action_space)):
-        if not isinstance(space, _FLAT_SPACES) or len(getattr(space, "shape", ()) or ()) > 1:
-            raise DatasetError(
-                f"the {name} space {space} is not a flat array space; the dataset writer "
-                "stores Discrete, MultiDiscrete and 1-d Box spaces"
-            )
+    _check_flat_spaces(env)
     final = check_new(dataset_id, force=force)
     namespace = dataset_id.rsplit("/", 1)[0] if "/" in dataset_id else None
     if namespace is not None and namespace not in list_local_namespaces():
