@@ -3,10 +3,10 @@
 python tools/sensor_danger.py SKILL [--actions 3000] [--random 0.3] [--seed 0]
 
 Plays ``SKILL``'s gait on ``dexgrip/Skill-v0`` with a ``--random`` share of uniformly random
-actions for ``--actions`` actions and prints, for the IR lift (``info["lift"]``, m) and the
-IMU rate (norm of ``info["gyro"]``, rad/s) before each action, split at their quantiles
-(0, 20, 40, 60, 80, 90, 95, 100%), the share of steps followed by a drop within three
-actions (that one and the next two).
+actions for ``--actions`` actions (the unfinished last episode left out). For the IR lift
+(``info["lift"]``, m) and the IMU rate (norm of ``info["gyro"]``, rad/s) before each action,
+split at their quantiles (0, 20, 40, 60, 80, 90, 95, 100%), it prints the share of steps
+followed by a drop within three actions (that one and the next two).
 """
 
 from __future__ import annotations
@@ -60,9 +60,10 @@ def main() -> None:
     for name, col in (("lift m", 0), ("rate rad/s", 1)):
         edges = np.quantile(rows[:, col], QUANTILES)
         bins = np.clip(np.searchsorted(edges, rows[:, col], side="right") - 1, 0, len(edges) - 2)
-        cells = [
+        cells = [  # tied quantiles leave a bin empty: it is not printed
             f"[{edges[i]:.3g}, {edges[i + 1]:.3g}): {rows[bins == i, 2].mean():.0%}"
             for i in range(len(edges) - 1)
+            if (bins == i).any()
         ]
         print(f"{name}: " + "  ".join(cells))
 
