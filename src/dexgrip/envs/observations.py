@@ -90,17 +90,17 @@ def agent_observation(obs: np.ndarray, info: Mapping[str, Any] | None, view: str
     commanded = np.asarray(info["levels"], dtype=np.int64)
     if view == "commanded":
         return commanded
-    both = np.concatenate([np.asarray(obs, dtype=np.int64), commanded])
-    if view == "both":
-        return both
-    return np.concatenate([both, np.asarray(sensor_bins(info), dtype=np.int64)])
+    parts = [np.asarray(obs, dtype=np.int64), commanded]
+    if view == "sensed":
+        parts.append(np.asarray(sensor_bins(info), dtype=np.int64))
+    return np.concatenate(parts)
 
 
 def agent_observation_space(space: spaces.Space, view: str) -> spaces.Space:
     """The space of ``view`` over a ``SkillEnv`` observation ``space`` (discrete for
     ``"commanded"``, ``"both"`` and ``"sensed"``; levels have the measured levels' range)."""
     check_view(view)
-    if view in ("both", "sensed"):
+    if view in COMMANDED_VIEWS:
         nvec = space.nvec  # type: ignore[attr-defined]
         parts = [nvec, nvec]
         if view == "sensed":

@@ -320,7 +320,7 @@ def datasets_root() -> Path:
 def _check_flat_spaces(env: Any) -> None:
     """A :class:`DatasetError` unless ``env``'s spaces are stored as plain arrays."""
     for name, space in (("observation", env.observation_space), ("action", env.action_space)):
-        if not isinstance(space, _FLAT_SPACES) or len(getattr(space, "shape", ()) or ()) > 1:
+        if not isinstance(space, _FLAT_SPACES) or len(space.shape or ()) > 1:
             raise DatasetError(
                 f"the {name} space {space} is not a flat array space; the dataset writer "
                 "stores Discrete, MultiDiscrete and 1-d Box spaces"
