@@ -73,6 +73,19 @@ def test_evaluate_run_folder(run_dir: Path, tmp_path: Path) -> None:
     assert json.loads(out.read_text())["episodes"] == 1
 
 
+def test_evaluate_gives_the_runs_own_evaluation(run_dir: Path, tmp_path: Path) -> None:
+    """Seeded task by task as the pipeline's evaluation: the run's seed (0) + 10000 gives the
+    summary of its own evaluation, in one process or in two."""
+    run = json.loads((run_dir / "summary.json").read_text())
+    keys = ("median_low_level_actions", "median_high_level_actions", "success_rate", "drop_rate")
+    for workers in ("1", "2"):
+        out = tmp_path / f"eval{workers}.json"
+        argv = ["evaluate", str(run_dir), "--episodes", "2", "--seed", "10000", "--quiet"]
+        assert main([*argv, "--workers", workers, "--json", str(out)]) == 0
+        ours = json.loads(out.read_text())
+        assert {k: ours[k] for k in keys} == {k: run[k] for k in keys}
+
+
 def test_evaluate_hand_coded_skill(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """The gait from the starts the pipeline's skill trains on (task starts for a twist),
     unless --task-prob says otherwise; the starts are in the summary."""

@@ -105,7 +105,7 @@ def test_a_learned_option_that_ties_its_gait_everywhere_keeps_the_gait() -> None
     i = dexgrip.SKILLS.index("rotate_right")
     options[i] = dataclasses.replace(options[i], source="agent")
     chosen, report = qualify_options(
-        OptionSet(options), episodes=3, confirm_episodes=5, seed=5, min_runs=1
+        OptionSet(options), episodes=3, confirm_episodes=5, seed=6, min_runs=1
     )
     (result,) = report
     first, confirmed = result.stages  # not worse in the first stage: judged again
@@ -117,7 +117,7 @@ def test_a_learned_option_that_ties_its_gait_everywhere_keeps_the_gait() -> None
     assert not result.kept_learned and "better on no measure" in result.reason
     assert chosen[i].source == "hand_coded"
     # too few runs are no evidence either way
-    _, report = qualify_options(OptionSet(options), episodes=3, confirm_episodes=5, seed=5)
+    _, report = qualify_options(OptionSet(options), episodes=3, confirm_episodes=5, seed=6)
     assert not report[0].kept_learned and "(< 30)" in report[0].reason
 
 

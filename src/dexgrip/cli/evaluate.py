@@ -14,6 +14,7 @@ from dexgrip.constants import ORIENT_STARTS
 
 EPILOG = """examples:
   dexgrip evaluate runs/20260101-120000 --episodes 200
+  dexgrip evaluate runs/x --episodes 1000 --seed 10000 --workers 2  # seed-0 run's evaluation
   dexgrip evaluate --options runs/x/options --agent runs/x/orient_agent.npz --json eval.json
   dexgrip evaluate --skill rotate_right --agent runs/x/skills/rotate_right.npz
   dexgrip evaluate --skill rotate_right              # the hand-coded gait, same starts
@@ -50,6 +51,12 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--sensors", choices=("ideal", "realistic"), default=None, help="task: sensor profile"
+    )
+    p.add_argument(
+        "--workers",
+        type=positive_int,
+        default=1,
+        help="task: processes that run the starts (the result does not depend on it)",
     )
     p.add_argument("--json", type=Path, default=None, help="write the summary to this file")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -196,23 +203,28 @@ def _evaluate_skill(args: argparse.Namespace) -> dict:
 def _evaluate_orient(args: argparse.Namespace) -> dict:
     from tqdm.auto import tqdm
 
-    from dexgrip.training.hierarchical import evaluate_orient
+    from dexgrip.training.hierarchical import orient_env_kwargs
+    from dexgrip.training.tasks import TaskSeries, run_series, task_pool
 
+    option_set, agent, orient, options, agent_path = load_policy(args.run, args.options, args.agent)
+    if args.start is not None:
+        orient = replace(orient, start=args.start)
     world: dict[str, Any] = {"randomize": True} if args.randomize else {}
     if args.sensors is not None:
         world["sensors"] = args.sensors
-    env, agent, options, agent_path = open_policy(
-        args.run, args.options, args.agent, args.start, **world
-    )
+    series = TaskSeries(option_set, agent, args.seed, {**orient_env_kwargs(orient), **world})
+    bar = tqdm(total=args.episodes, desc="evaluate", unit="ep", disable=args.quiet)
     try:
-        bar = tqdm(total=args.episodes, desc="evaluate", unit="ep", disable=args.quiet)
-        try:
-            res = evaluate_orient(
-                env, agent, args.episodes, seed=args.seed, callback=lambda s: bar.update(1)
+        with task_pool(args.workers) as pool:
+            res = run_series(
+                series,
+                0,
+                args.episodes,
+                pool=pool,
+                workers=args.workers,
+                on_chunk=lambda part: bar.update(len(part)),
             )
-        finally:
-            bar.close()
     finally:
-        env.close()
+        bar.close()
     world = {"randomized": bool(args.randomize), "sensors": args.sensors or "ideal"}
-    return {"options": str(options), "agent": str(agent_path), **world, **res.summary()}
+    return {"options": str(options), "agent": str(agent_path), **world, **res.episodes.summary()}

@@ -318,7 +318,8 @@ class PipelineConfig:
     Attributes:
         seed: orient agent + env; skill i (paper order, from 0) gets seed + i.
         skills: ``"learned"``, ``"hand-coded"``, or the path of an options folder.
-        workers: processes that train skills in parallel.
+        workers: processes that train skills, and run qualification's and the evaluations'
+            tasks, in parallel (the results do not depend on it).
         checkpoint_every: high-level episodes between checkpoints.
         skill_eval_episodes: greedy evaluation episodes per learned skill.
         qualify_episodes: high-level trials per learned skill against its gait (0 = keep all).

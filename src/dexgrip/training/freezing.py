@@ -144,6 +144,7 @@ def _qualified(folder: RunFolder, opts: OptionSet, cfg: PipelineConfig) -> Optio
         seed=cfg.seed + QUALIFY_SEED_OFFSET,
         env_kwargs=cfg.orient.margins(),
         hand_overrides=dict(cfg.option),
+        workers=cfg.workers,
     )
     _write_report(folder, cfg, rejected, report)
     return chosen

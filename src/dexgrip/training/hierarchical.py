@@ -440,14 +440,11 @@ def make_orient_agent(env: Any, config: OrientTrainingConfig) -> Any:
     return SMDPQLearning(env.observation_space, env.action_space, **kwargs)
 
 
+def orient_env_kwargs(config: OrientTrainingConfig) -> dict[str, Any]:
+    """``dexgrip/Orient-v0`` keywords of ``config``: the start, the reward and the margins."""
+    return {"start": config.start, "reward": config.reward, **config.margins()}
+
+
 def make_orient_env(options: Any, config: OrientTrainingConfig, **kwargs: Any) -> Any:
     """``gym.make("dexgrip/Orient-v0")`` with the start, reward and margins of ``config``."""
-    return gym.make(
-        "dexgrip/Orient-v0",
-        options=options,
-        start=config.start,
-        reward=config.reward,
-        margin=config.margin,
-        quadrant_margin=config.quadrant_margin,
-        **kwargs,
-    )
+    return gym.make("dexgrip/Orient-v0", options=options, **orient_env_kwargs(config), **kwargs)

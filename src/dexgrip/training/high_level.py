@@ -1,37 +1,40 @@
 """The high-level phase of a run: SMDP Q-learning over the frozen options, with checkpoints.
 
 :func:`train_high_level` trains on ``dexgrip/Orient-v0`` one episode at a time, then evaluates
-the greedy policy. Every ``checkpoint_every`` episodes the agent file (its generator
+the greedy policy. Every ``checkpoint_every`` training episodes the agent file (its generator
 included), the env's ``np_random`` state, the generators of the frozen skill agents (greedy
 tie-breaks) and the per-episode rows are written atomically to ``checkpoint/``; each env reset
 restores the simulator from a keyframe, so these states are all a resumed run needs. Every
 ``orient.check_every`` episodes a copy of the greedy policy runs on ``orient.check_episodes``
 fixed starts (:func:`~dexgrip.training.hierarchical.check_greedy`), for ``robust_after``.
-:func:`evaluate_randomized` is the second evaluation, on randomised grippers.
+
+The evaluations run the agent as its file rebuilds it on tasks seeded one by one
+(:mod:`~dexgrip.training.tasks`), in chunks over a process pool, with a checkpoint after each
+chunk of the nominal one; :func:`evaluate_randomized` is the second evaluation, on
+randomised grippers, from the same starts.
 """
 
 from __future__ import annotations
 
 import copy
-import json
 import logging
 import time
 from collections.abc import Iterable
+from concurrent.futures import Executor
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from tqdm.auto import tqdm
 
-from dexgrip._atomic import jsonable
 from dexgrip.agents import load_agent
 from dexgrip.training.config import PipelineConfig
 from dexgrip.training.hierarchical import (
     OrientEpisodes,
     check_greedy,
-    evaluate_orient,
     make_orient_agent,
     make_orient_env,
+    orient_env_kwargs,
     train_orient,
 )
 from dexgrip.training.run_folder import (
@@ -43,13 +46,13 @@ from dexgrip.training.run_folder import (
     set_rng_state,
 )
 from dexgrip.training.skill_eval import EVAL_SEED_OFFSET
+from dexgrip.training.tasks import TaskResults, TaskSeries, run_series
 
 __all__ = [
     "CHECK_COLUMNS",
     "CHECK_SEED_OFFSET",
     "EVAL_SEED_OFFSET",
     "ORIENT_COLUMNS",
-    "RANDOMIZED_SEED_OFFSET",
     "HighLevelResult",
     "evaluate_randomized",
     "train_high_level",
@@ -58,10 +61,9 @@ __all__ = [
 
 logger = logging.getLogger(__name__)
 
-#: Seed offsets from ``run.seed`` (the greedy evaluation's, ``EVAL_SEED_OFFSET``, is the skills'
-#: too): the greedy checks' fixed starts and the agents' generators in the randomised evaluation.
+#: Seed offset from ``run.seed`` of the greedy checks' fixed starts (the evaluations' is
+#: ``EVAL_SEED_OFFSET``, the skills' too).
 CHECK_SEED_OFFSET = 20_000
-RANDOMIZED_SEED_OFFSET = 30_000
 #: Episodes over which the progress bar shows the success rate.
 PROGRESS_WINDOW = 10
 CHECK_COLUMNS = ("episodes_done", "successes", "attempts", "median_low_level_actions")
@@ -99,6 +101,18 @@ def _restore_option_rngs(options: Iterable[Any], states: list[Any]) -> None:
     for o, st in zip(options, states, strict=True):
         if st is not None:
             o.policy.rng = set_rng_state(st)
+
+
+def _show(bar: Any, rows: list[list[Any]], new: int) -> None:
+    """Advance ``bar`` by ``new`` episodes; recent success rate, last episode's actions."""
+    recent = rows[-PROGRESS_WINDOW:]
+    bar.set_postfix(
+        success=f"{np.mean([r[3] for r in recent]):.0%}",
+        hl=recent[-1][0],
+        ll=recent[-1][1],
+        refresh=False,
+    )
+    bar.update(new)
 
 
 class _HighLevelRun:
@@ -173,33 +187,61 @@ class _HighLevelRun:
         self.rows["checks"].append([episodes_done, *result])
         self.timing["check_seconds"] += time.perf_counter() - t0
 
-    def run_phase(self, phase: str, total: int, seed: int, *, quiet: bool) -> None:
-        """``train`` or ``eval`` episodes from where the rows stand to ``total``."""
-        done = len(self.rows[phase])
-        timer = "orient_train_seconds" if phase == "train" else "evaluate_seconds"
-        play = train_orient if phase == "train" else evaluate_orient
-        desc = "high level" if phase == "train" else "evaluate"
-        bar = tqdm(total=total, initial=done, desc=desc, unit="ep", disable=quiet)
+    def run_training(self, total: int, seed: int, *, quiet: bool) -> None:
+        """Training episodes from where the rows stand to ``total``."""
+        done = len(self.rows["train"])
+        bar = tqdm(total=total, initial=done, desc="high level", unit="ep", disable=quiet)
         try:
             for i in range(done, total):
                 t0 = time.perf_counter()
-                res = play(self.env, self.agent, 1, seed=seed if i == 0 else None)
-                self.rows[phase].extend(res.rows())
-                self.timing[timer] += time.perf_counter() - t0
+                res = train_orient(self.env, self.agent, 1, seed=seed if i == 0 else None)
+                self.rows["train"].extend(res.rows())
+                self.timing["orient_train_seconds"] += time.perf_counter() - t0
                 last = i + 1 == total
-                if phase == "train" and self.checks_on:
-                    if (i + 1) % self.cfg.orient.check_every == 0 or last:
-                        self.check(i + 1)
-                recent = self.rows[phase][-PROGRESS_WINDOW:]
-                bar.set_postfix(
-                    success=f"{np.mean([r[3] for r in recent]):.0%}",
-                    hl=recent[-1][0],
-                    ll=recent[-1][1],
-                    refresh=False,
-                )
-                bar.update(1)
+                if self.checks_on and ((i + 1) % self.cfg.orient.check_every == 0 or last):
+                    self.check(i + 1)
+                _show(bar, self.rows["train"], 1)
                 if (i + 1) % self.cfg.checkpoint_every == 0 or last:
                     self.checkpoint()
+        finally:
+            bar.close()
+
+    def saved_agent(self) -> Any:
+        """The agent as its checkpoint file rebuilds it (what a resumed run has); the last
+        training episode wrote that file, a run without training episodes writes it here."""
+        state = self.folder.load_checkpoint()
+        if state is None:
+            self.checkpoint()
+            state = self.folder.load_checkpoint()
+        assert state is not None
+        return load_agent(
+            state["agent_path"],
+            observation_space=self.env.observation_space,
+            action_space=self.env.action_space,
+        )
+
+    def run_evaluation(self, seed: int, pool: Executor | None, *, quiet: bool) -> None:
+        """The greedy evaluation's tasks from where its rows stand (seeded task by task from
+        ``seed``, in chunks over ``pool``; a checkpoint after each chunk)."""
+        done, total = len(self.rows["eval"]), self.cfg.orient.eval_episodes
+        if done >= total:
+            return
+        agent = self.saved_agent()
+        series = TaskSeries(self.options, agent, seed, orient_env_kwargs(self.cfg.orient))
+        bar = tqdm(total=total, initial=done, desc="evaluate", unit="ep", disable=quiet)
+        t0 = time.perf_counter()
+
+        def chunk_done(part: TaskResults) -> None:
+            nonlocal t0
+            self.rows["eval"].extend(part.episodes.rows())
+            self.timing["evaluate_seconds"] += time.perf_counter() - t0
+            _show(bar, self.rows["eval"], len(part))
+            self.checkpoint()
+            t0 = time.perf_counter()
+
+        try:
+            workers = self.cfg.workers if pool is not None else 1
+            run_series(series, done, total - done, pool=pool, workers=workers, on_chunk=chunk_done)
         finally:
             bar.close()
 
@@ -210,16 +252,21 @@ class _HighLevelRun:
 
 
 def train_high_level(
-    folder: RunFolder, cfg: PipelineConfig, options: Any, *, quiet: bool = False
+    folder: RunFolder,
+    cfg: PipelineConfig,
+    options: Any,
+    *,
+    quiet: bool = False,
+    pool: Executor | None = None,
 ) -> HighLevelResult:
     """Train and evaluate the high level with checkpoints; ``(agent, train, eval, checks,
-    timing)`` (``checks``: rows of :data:`CHECK_COLUMNS`; ``timing``: :data:`TIMERS`, s)."""
+    timing)`` (``checks``: rows of :data:`CHECK_COLUMNS`; ``timing``: :data:`TIMERS`, s).
+    The evaluation's tasks run in ``pool`` (a process pool of ``cfg.workers``) if given."""
     run = _HighLevelRun(folder, cfg, options)
     try:
         run.restore()
-        run.run_phase("train", cfg.orient.episodes, cfg.seed, quiet=quiet)
-        evaluation_seed = cfg.seed + EVAL_SEED_OFFSET
-        run.run_phase("eval", cfg.orient.eval_episodes, evaluation_seed, quiet=quiet)
+        run.run_training(cfg.orient.episodes, cfg.seed, quiet=quiet)
+        run.run_evaluation(cfg.seed + EVAL_SEED_OFFSET, pool, quiet=quiet)
         if not run.rows["train"] and not run.rows["eval"]:
             run.checkpoint()
     finally:
@@ -229,50 +276,47 @@ def train_high_level(
     return run.agent, train, evaluation, run.rows["checks"], run.timing
 
 
-def _with_fresh_generators(options: Any, agent: Any, seed: int) -> tuple[Any, Any]:
-    """Copies of ``options`` and ``agent`` whose generators start from ``seed``: a result
-    that depends on the learned tables and the seed, not on how many draws training and the
-    first evaluation (or a resume) made."""
-    options = copy.deepcopy(options)
-    for k, option in enumerate(options):
-        if isinstance(getattr(option.policy, "rng", None), np.random.Generator):
-            option.policy.rng = np.random.default_rng(seed + 1 + k)
-    agent = copy.deepcopy(agent)
-    if isinstance(getattr(agent, "rng", None), np.random.Generator):
-        agent.rng = np.random.default_rng(seed)
-    return options, agent
-
-
 def evaluate_randomized(
-    folder: RunFolder, cfg: PipelineConfig, options: Any, agent: Any, *, quiet: bool = False
+    folder: RunFolder,
+    cfg: PipelineConfig,
+    options: Any,
+    agent: Any,
+    *,
+    quiet: bool = False,
+    pool: Executor | None = None,
 ) -> tuple[dict[str, Any] | None, float]:
     """The greedy high level on ``randomize.episodes`` randomised grippers with the
-    ``[randomize]`` sensors; writes ``curves/orient_eval_randomized.csv`` and each episode's
-    drawn gripper (``curves/randomized_physics.jsonl``); returns the summary (None when
-    switched off) and the wall seconds it took."""
+    ``[randomize]`` sensors (tasks seeded one by one from the seed of the nominal evaluation,
+    so task ``k`` starts from the same orientation; in ``pool`` if given); writes
+    ``curves/orient_eval_randomized.csv`` and each episode's drawn gripper
+    (``curves/randomized_physics.jsonl``); returns the summary (None when switched off) and
+    the wall seconds it took."""
     if not cfg.randomized_evaluation or cfg.randomized_episodes == 0:
         return None, 0.0
-    options, agent = _with_fresh_generators(options, agent, cfg.seed + RANDOMIZED_SEED_OFFSET)
-    env = make_orient_env(
-        options, cfg.orient, sensors=cfg.evaluation_sensors, randomize=cfg.physics_ranges()
+    world = {"sensors": cfg.evaluation_sensors, "randomize": cfg.physics_ranges()}
+    series = TaskSeries(
+        options, agent, cfg.seed + EVAL_SEED_OFFSET, {**orient_env_kwargs(cfg.orient), **world}
     )
-    rows: list[list[Any]] = []
-    physics: list[str] = []
     t0 = time.perf_counter()
+    bar = tqdm(total=cfg.randomized_episodes, desc="randomized", unit="ep", disable=quiet)
     try:
-        episodes = range(cfg.randomized_episodes)
-        for i in tqdm(episodes, desc="randomized", unit="ep", disable=quiet):
-            start = cfg.seed + EVAL_SEED_OFFSET if i == 0 else None
-            rows.extend(evaluate_orient(env, agent, 1, seed=start).rows())
-            physics.append(json.dumps(jsonable(env.unwrapped.physics)))
+        workers = cfg.workers if pool is not None else 1
+        result = run_series(
+            series,
+            0,
+            cfg.randomized_episodes,
+            pool=pool,
+            workers=workers,
+            on_chunk=lambda part: bar.update(len(part)),
+        )
     finally:
-        env.close()
-    result = OrientEpisodes.from_rows(rows)
+        bar.close()
     folder.curves_dir.mkdir(exist_ok=True)
-    write_orient_csv(folder.curves_dir / "orient_eval_randomized.csv", result)
-    atomic_write_text(folder.curves_dir / "randomized_physics.jsonl", "\n".join(physics) + "\n")
+    write_orient_csv(folder.curves_dir / "orient_eval_randomized.csv", result.episodes)
+    physics = "\n".join(str(p) for p in result.physics)
+    atomic_write_text(folder.curves_dir / "randomized_physics.jsonl", physics + "\n")
     summary = {
-        **result.summary(),
+        **result.episodes.summary(),
         "sensors": cfg.evaluation_sensors,
         "ranges": cfg.physics_ranges().to_dict(),
     }

@@ -13,8 +13,9 @@ locked run folder (:mod:`dexgrip.training.run_folder`), these phases:
 2. **Freeze** them into ``options/``, after qualification of the learned ones
    (:mod:`~dexgrip.training.freezing`).
 3. **High level**: SMDP Q-learning with checkpoints and greedy checks, then the greedy
-   evaluation on ``eval_episodes`` new random orientations (env reseeded with
-   ``seed + EVAL_SEED_OFFSET``) and on randomised grippers (:mod:`~dexgrip.training.high_level`).
+   evaluation on ``eval_episodes`` new random orientations (tasks seeded one by one from
+   ``seed + EVAL_SEED_OFFSET``, run in ``workers`` processes: :mod:`~dexgrip.training.tasks`)
+   and on randomised grippers (:mod:`~dexgrip.training.high_level`).
 4. **Outputs**: ``orient_agent.npz``, curves (CSV), plots (PNG) and ``summary.json``
    (:mod:`~dexgrip.training.summary`).
 
@@ -48,7 +49,6 @@ from dexgrip.training.high_level import (
     CHECK_SEED_OFFSET,
     EVAL_SEED_OFFSET,
     ORIENT_COLUMNS,
-    RANDOMIZED_SEED_OFFSET,
     HighLevelResult,
     evaluate_randomized,
     train_high_level,
@@ -72,6 +72,7 @@ from dexgrip.training.summary import (
     write_curves,
     write_plots,
 )
+from dexgrip.training.tasks import task_pool
 from dexgrip.training.workers import new_progress_queue
 
 __all__ = [
@@ -81,7 +82,6 @@ __all__ = [
     "MAX_SKILL_DROP_RATE",
     "ORIENT_COLUMNS",
     "PAPER",
-    "RANDOMIZED_SEED_OFFSET",
     "RESULT_KEYS",
     "SKILL_COLUMNS",
     "changed_defaults",
@@ -284,9 +284,10 @@ def _run_phases(
     if cfg.skills == "learned":
         skill_records = train_skills_into(folder, cfg, quiet=quiet)
     options = freeze_options(folder, cfg)
-    high_level = train_high_level(folder, cfg, options, quiet=quiet)
-    saved = _save_high_level_agent(folder, high_level)
-    randomized = evaluate_randomized(folder, cfg, options, saved, quiet=quiet)
+    with task_pool(cfg.workers) as pool:  # the evaluations' tasks
+        high_level = train_high_level(folder, cfg, options, quiet=quiet, pool=pool)
+        saved = _save_high_level_agent(folder, high_level)
+        randomized = evaluate_randomized(folder, cfg, options, saved, quiet=quiet, pool=pool)
     write_curves(folder, high_level, skill_records)
     phase_timing = read_json(folder.path / "timing.json") if skill_records else {}
     skills_seconds = float(phase_timing.get("skills_phase_seconds", 0.0))

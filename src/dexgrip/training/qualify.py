@@ -30,16 +30,22 @@ report gives every count and p-value.
 from __future__ import annotations
 
 import math
+from concurrent.futures import Executor
 from dataclasses import dataclass
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 
 from dexgrip.constants import SKILLS
 from dexgrip.hierarchy.options import OptionSet
 from dexgrip.hierarchy.rule import ExploringRulePolicy
-from dexgrip.training.hierarchical import OrientEpisodes, evaluate_orient
+from dexgrip.training.tasks import (
+    OptionLedger,
+    TaskResults,
+    TaskSeries,
+    run_series,
+    task_pool,
+)
 
 __all__ = [
     "ALPHA",
@@ -91,71 +97,19 @@ def p_greater(wins: int, losses: int) -> float:
 
 
 # --- trials -------------------------------------------------------------------------------
-class OptionLedger(gym.Wrapper):
-    """Charges each high-level step's low-level actions and drop to the option that ran.
-
-    ``runs``, ``drops`` and ``actions`` hold one row per episode (from ``reset``) and one
-    column per option in paper order; an option that was chosen but could not start (it held
-    still one control period) is not charged.
-    """
-
-    def __init__(self, env: gym.Env) -> None:
-        super().__init__(env)
-        self.runs: list[np.ndarray] = []
-        self.drops: list[np.ndarray] = []
-        self.actions: list[np.ndarray] = []
-
-    def reset(self, **kwargs: Any) -> Any:
-        for rows in (self.runs, self.drops, self.actions):
-            rows.append(np.zeros(len(SKILLS), dtype=np.int64))
-        return self.env.reset(**kwargs)
-
-    def step(self, action: Any) -> Any:
-        a = int(action)
-        started = bool(self.env.unwrapped.action_mask()[a])  # type: ignore[attr-defined]
-        obs, reward, terminated, truncated, info = self.env.step(action)
-        if started:
-            self.runs[-1][a] += 1
-            self.drops[-1][a] += int(bool(info["dropped"]))
-            self.actions[-1][a] += int(info["duration"])
-        return obs, reward, terminated, truncated, info
-
-
-@dataclass(frozen=True)
-class Trial:
-    """A trial's tasks (``OrientEpisodes``) and its per-task, per-option charges
-    (``(tasks, 8)`` arrays: runs, drops, low-level actions)."""
-
-    episodes: OrientEpisodes
-    runs: np.ndarray
-    drops: np.ndarray
-    actions: np.ndarray
-
-    def __len__(self) -> int:
-        return len(self.episodes)
-
-    def head(self, tasks: int) -> Trial:
-        """The first ``tasks`` tasks (a trial with the same seed that stopped there)."""
-        if tasks > len(self):
-            raise ValueError(f"the trial has {len(self)} tasks, not {tasks}")
-        rows = self.episodes.rows()[:tasks]
-        return Trial(
-            OrientEpisodes.from_rows(rows),
-            self.runs[:tasks],
-            self.drops[:tasks],
-            self.actions[:tasks],
-        )
+#: A trial's tasks and their charges (:class:`~dexgrip.training.tasks.TaskResults`).
+Trial = TaskResults
 
 
 class TrialRun:
     """A trial that grows: :meth:`extend` runs the tasks that :func:`trial_in_context` with
     the same arguments would run after those done so far, so a trial of 120 tasks extended to
-    500 is the trial of 500, without running its first 120 again. :meth:`close` (or leaving a
-    ``with`` block) frees the env.
+    500 is the trial of 500, without running its first 120 again.
 
-    The tie-break generators of the learned policies are reseeded with ``seed`` and kept per
-    run (restored before and saved after each extension), so runs that share options do not
-    share their streams.
+    Its tasks are seeded one by one (:mod:`dexgrip.training.tasks`): the tie-break generators
+    of the learned policies and of the exploring rule are reseeded for each task, so runs
+    that share options do not share their streams, and ``pool`` (a process pool of
+    ``workers``) changes the wall time only.
     """
 
     def __init__(
@@ -165,19 +119,13 @@ class TrialRun:
         seed: int,
         explore: float = 0.3,
         env_kwargs: dict[str, Any] | None = None,
+        pool: Executor | None = None,
+        workers: int = 1,
     ) -> None:
-        self.seed = seed
-        self._learned: list[Any] = [  # the policies with a tie-break generator
-            o.policy
-            for o in options
-            if isinstance(getattr(o.policy, "rng", None), np.random.Generator)
-        ]
-        self._rng_states = [np.random.default_rng(seed).bit_generator.state for _ in self._learned]
-        self.env = OptionLedger(
-            gym.make("dexgrip/Orient-v0", options=options, **dict(env_kwargs or {}))
-        )
-        self.policy = ExploringRulePolicy(explore, seed + 1)  # its own stream, not the starts'
-        self._parts: list[OrientEpisodes] = []
+        policy = ExploringRulePolicy(explore, seed)
+        self.series = TaskSeries(options, policy, seed, dict(env_kwargs or {}))
+        self.pool, self.workers = pool, workers
+        self._parts: list[TaskResults] = []
 
     def __len__(self) -> int:
         return sum(len(p) for p in self._parts)
@@ -193,27 +141,18 @@ class TrialRun:
         if tasks < 0:
             raise ValueError(f"tasks must be >= 0, got {tasks}")
         if tasks > len(self):
-            for policy, state in zip(self._learned, self._rng_states, strict=True):
-                policy.rng.bit_generator.state = state
-            first = self.seed if not self._parts else None  # later tasks go on from there
-            self._parts.append(
-                evaluate_orient(self.env, self.policy, tasks - len(self), seed=first)
+            more = run_series(
+                self.series, len(self), tasks - len(self), pool=self.pool, workers=self.workers
             )
-            self._rng_states = [p.rng.bit_generator.state for p in self._learned]
+            self._parts = [TaskResults.joined([*self._parts, more])]
         return self.trial().head(tasks)
 
     def trial(self) -> Trial:
         """Every task run so far, with every option's charges."""
-        rows = [r for p in self._parts for r in p.rows()]
-        shape = (len(rows), len(SKILLS))
-        charges = (self.env.runs, self.env.drops, self.env.actions)
-        return Trial(
-            OrientEpisodes.from_rows(rows),
-            *(np.asarray(c, dtype=np.int64).reshape(shape) for c in charges),
-        )
+        return TaskResults.joined(self._parts)
 
     def close(self) -> None:
-        self.env.close()
+        """Nothing to free (each chunk of tasks closes its env); for ``with`` blocks."""
 
 
 def trial_in_context(
@@ -377,37 +316,33 @@ def qualify_options(
     min_runs: int = MIN_RUNS,
     env_kwargs: dict[str, Any] | None = None,
     hand_overrides: dict[str, Any] | None = None,
+    workers: int = 1,
 ) -> tuple[OptionSet, list[Qualification]]:
     """Per skill, the learned option or its gait: the learned one where it is worse on no
     measure and better on one in the task (module docstring). ``confirm_episodes`` <=
     ``episodes`` judges in one stage.
 
-    The learned policies' tie-break generators are reseeded with ``seed`` for each trial run
-    and kept per run across its extensions (they only break ties between equal Q values);
-    callers that need them afterwards should save them first.
+    The trials' tasks run in ``workers`` processes; the tie-break generators are reseeded
+    per task on copies of the options (:mod:`dexgrip.training.tasks`), so the result does not
+    depend on ``workers`` and ``learned`` is not changed.
     """
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
     sizes = (episodes,) if confirm_episodes <= episodes else (episodes, confirm_episodes)
-    kwargs: dict[str, Any] = {"seed": seed, "explore": explore}
-    kwargs["env_kwargs"] = dict(env_kwargs or {})
-    chosen = list(OptionSet.hand_coded(**(hand_overrides or {})))
-    runs = [TrialRun(OptionSet(chosen), **kwargs)]  # the base, then the candidate
-    report = []
-    try:
+    with task_pool(workers) as pool:
+        kwargs: dict[str, Any] = {"seed": seed, "explore": explore, "workers": workers}
+        kwargs.update(env_kwargs=dict(env_kwargs or {}), pool=pool)
+        chosen = list(OptionSet.hand_coded(**(hand_overrides or {})))
+        base = TrialRun(OptionSet(chosen), **kwargs)
+        report = []
         for i, skill in enumerate(SKILLS):
             if learned[i].source == "hand_coded":
                 continue
             candidate = [learned[i] if j == i else o for j, o in enumerate(chosen)]
-            runs.append(TrialRun(OptionSet(candidate), **kwargs))
-            report.append(_judge(skill, runs[1], runs[0], sizes, min_runs))
+            run = TrialRun(OptionSet(candidate), **kwargs)
+            report.append(_judge(skill, run, base, sizes, min_runs))
             if report[-1].kept_learned:  # its trial becomes the next skill's base
-                chosen = candidate
-                runs.reverse()
-            runs.pop().close()
-    finally:
-        for run in runs:
-            run.close()
+                chosen, base = candidate, run
     result = OptionSet(chosen)
     result.files = {
         s: f for s, f in learned.files.items() if result[SKILLS.index(s)].source == "agent"
