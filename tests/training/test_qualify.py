@@ -160,6 +160,49 @@ def test_an_option_better_on_one_measure_and_worse_on_none_is_kept(
     assert chosen[k].source == "agent"
 
 
+def test_an_option_worse_on_randomised_grippers_keeps_its_gait(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Faster than its gait on the model in every task, but it drops the ball on drawn
+    grippers where its gait does not: the randomised world, run on the same starts once the
+    model's was passed, decides."""
+    import dataclasses
+
+    import dexgrip.training.qualify as qualify
+
+    k = dexgrip.SKILLS.index("lift")
+    calls: list[tuple[str, bool, int]] = []
+
+    class FakeRun:
+        def __init__(self, options: OptionSet, **kwargs: object) -> None:
+            self.learned = options[k].source == "agent"
+            world = kwargs["env_kwargs"]
+            self.world = "randomized" if "randomize" in world else "nominal"  # type: ignore[operator]
+
+        def extend(self, tasks: int) -> Trial:
+            calls.append((self.world, self.learned, tasks))
+            dropped = self.learned and self.world == "randomized"
+            drops = [int(dropped)] + [0] * (tasks - 1)
+            return _trial(drops, [1] * tasks, [60 - 5 * self.learned] * tasks, runs=1, k=k)
+
+    monkeypatch.setattr(qualify, "TrialRun", FakeRun)
+    options = [hand_coded_option(s) for s in dexgrip.SKILLS]
+    options[k] = dataclasses.replace(options[k], source="agent")
+    world = {"randomize": True, "sensors": "realistic"}
+    chosen, (result,) = qualify_options(
+        OptionSet(options), episodes=6, confirm_episodes=40, randomized=world
+    )
+    assert not result.kept_learned and chosen[k].source == "hand_coded"
+    assert result.reason == "worse on drops per run in 6 tasks on randomised grippers"
+    assert [(c.world, c.tasks) for c in result.stages] == [("nominal", 6), ("randomized", 6)]
+    assert result.stages[0].better_on == ["low-level actions"]
+    # judged on the model alone it is kept, and no randomised trial runs
+    calls.clear()
+    chosen, (alone,) = qualify_options(OptionSet(options), episodes=6, confirm_episodes=40)
+    assert alone.kept_learned and chosen[k].source == "agent"
+    assert {world for world, *_ in calls} == {"nominal"}
+
+
 def test_runs_that_share_a_learned_policy_keep_their_own_tie_break_streams() -> None:
     """An untrained twist breaks every tie with its generator: two runs over the same agent,
     extended in turn, are each the trial run alone."""

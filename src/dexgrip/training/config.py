@@ -235,23 +235,29 @@ def _skill_tables(
 
 @dataclass(frozen=True)
 class RandomizeSettings:
-    """``[randomize]``: the second evaluation, on grippers that are not the model.
+    """``[randomize]``: grippers that are not the model, for the second evaluation and for
+    qualification.
 
     Attributes:
         evaluate: evaluate the greedy policy on randomised grippers too.
-        sensors: sensor profile of that evaluation (``dexgrip.backends.sensors``).
+        qualify: judge each learned option on randomised grippers too (with these sensors
+            and ranges): it is kept only where it is worse than its gait on no measure there
+            either.
+        sensors: sensor profile of that evaluation and of those trials
+            (``dexgrip.backends.sensors``).
         episodes: starts of that evaluation (at most ``orient.eval_episodes``).
         ranges: any :class:`~dexgrip.backends.PhysicsRanges` field overrides its range
             (written flat in the table: ``ball_mass = [0.08, 0.13]``).
     """
 
     evaluate: bool = True
+    qualify: bool = True
     sensors: str = "realistic"
     episodes: int = 1000
     ranges: Mapping[str, Any] = field(default_factory=dict)
 
     #: the table's own keys; every other key of ``[randomize]`` is a range
-    OWN_KEYS = ("evaluate", "sensors", "episodes")
+    OWN_KEYS = ("evaluate", "qualify", "sensors", "episodes")
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "ranges", copy.deepcopy(dict(self.ranges)))

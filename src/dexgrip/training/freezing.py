@@ -124,12 +124,20 @@ def _write_report(
         {
             "episodes": cfg.qualify_episodes,
             "confirm_episodes": cfg.qualify_confirm_episodes,
+            "randomized": cfg.randomize.qualify,
             "min_runs": MIN_RUNS,
             "max_skill_drop_rate": MAX_SKILL_DROP_RATE,
             "screened_out": rejected,
             "skills": skills,
         },
     )
+
+
+def _randomized_world(cfg: PipelineConfig) -> dict[str, Any] | None:
+    """``Orient-v0`` keywords of qualification's randomised trials (None: none)."""
+    if not cfg.randomize.qualify:
+        return None
+    return {"sensors": cfg.evaluation_sensors, "randomize": cfg.physics_ranges()}
 
 
 def _qualified(folder: RunFolder, opts: OptionSet, cfg: PipelineConfig) -> OptionSet:
@@ -145,6 +153,7 @@ def _qualified(folder: RunFolder, opts: OptionSet, cfg: PipelineConfig) -> Optio
         env_kwargs=cfg.orient.margins(),
         hand_overrides=dict(cfg.option),
         workers=cfg.workers,
+        randomized=_randomized_world(cfg),
     )
     _write_report(folder, cfg, rejected, report)
     return chosen

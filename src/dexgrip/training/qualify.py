@@ -25,6 +25,10 @@ at once, one that is not is judged again on ``confirm_episodes`` starts (the fir
 ``episodes`` of them are the same tasks), where the decision is made. Because each trial
 holds the options accepted before it, interactions between learned skills are tried too. The
 report gives every count and p-value.
+
+**On grippers that are not the model** (``randomized``): each stage also runs on the same
+starts with a gripper drawn per task and its sensors, once the option was not worse on
+the model; it must be worse on no measure there either.
 """
 
 from __future__ import annotations
@@ -182,7 +186,8 @@ class Comparison:
     Runs and drops are the option's own; success and low-level actions are per task.
     ``low_level_difference``: median over tasks of (learned - gait) low-level actions.
     ``p_*``: one-sided p-values, each of its own direction (drops per run, low-level actions
-    in the paired tasks, tasks solved).
+    in the paired tasks, tasks solved). ``world``: ``"nominal"`` (the model) or
+    ``"randomized"`` (a drawn gripper per task and its sensors).
     """
 
     skill: str
@@ -202,6 +207,7 @@ class Comparison:
     p_fewer_actions: float
     p_less_success: float
     p_more_success: float
+    world: str = "nominal"
 
     @property
     def learned_drop_rate(self) -> float:
@@ -235,9 +241,9 @@ class Comparison:
         return [name for name, p in tests if p < ALPHA]
 
 
-def compare(learned: Trial, hand: Trial, skill: str) -> Comparison:
+def compare(learned: Trial, hand: Trial, skill: str, world: str = "nominal") -> Comparison:
     """Judge ``skill``'s learned option (``learned``) against the trial with its gait
-    (``hand``) on the same starts."""
+    (``hand``) on the same starts (in ``world``)."""
     if len(learned) != len(hand):
         raise ValueError(f"trials of {len(learned)} and {len(hand)} tasks are not paired")
     k = SKILLS.index(skill)
@@ -265,6 +271,7 @@ def compare(learned: Trial, hand: Trial, skill: str) -> Comparison:
         p_fewer_actions=p_greater(faster, slower),
         p_less_success=p_greater(lost, won),
         p_more_success=p_greater(won, lost),
+        world=world,
     )
 
 
@@ -278,29 +285,49 @@ class Qualification:
     stages: tuple[Comparison, ...]
 
 
-def _verdict(cmp: Comparison, final: bool, min_runs: int) -> tuple[bool, str]:
-    if cmp.worse_on:
-        return False, f"worse on {', '.join(cmp.worse_on)} in {cmp.tasks} tasks"
-    if cmp.learned_runs == 0:
-        return False, f"never ran in {cmp.tasks} tasks"
+def _where(cmp: Comparison) -> str:
+    return "" if cmp.world == "nominal" else " on randomised grippers"
+
+
+def _verdict(cmps: list[Comparison], final: bool, min_runs: int) -> tuple[bool, str]:
+    """One stage's decision over its worlds (the nominal one first)."""
+    for cmp in cmps:
+        if cmp.worse_on:
+            return False, f"worse on {', '.join(cmp.worse_on)} in {cmp.tasks} tasks{_where(cmp)}"
+    nominal = cmps[0]
+    if nominal.learned_runs == 0:
+        return False, f"never ran in {nominal.tasks} tasks"
     if not final:
         return True, ""
-    if cmp.learned_runs < min_runs:
-        return False, f"ran {cmp.learned_runs} times in {cmp.tasks} tasks (< {min_runs})"
-    if not cmp.better_on:
-        return False, f"not worse, but better on no measure in {cmp.tasks} tasks"
-    return True, f"better on {', '.join(cmp.better_on)}, worse on none in {cmp.tasks} tasks"
+    if nominal.learned_runs < min_runs:
+        return False, f"ran {nominal.learned_runs} times in {nominal.tasks} tasks (< {min_runs})"
+    better = [f"{m}{_where(c)}" for c in cmps for m in c.better_on]
+    if not better:
+        return False, f"not worse, but better on no measure in {nominal.tasks} tasks"
+    return True, f"better on {', '.join(better)}, worse on none in {nominal.tasks} tasks"
 
 
 def _judge(
-    skill: str, run: TrialRun, base: TrialRun, sizes: tuple[int, ...], min_runs: int
+    skill: str,
+    runs: dict[str, TrialRun],
+    bases: dict[str, TrialRun],
+    sizes: tuple[int, ...],
+    min_runs: int,
 ) -> Qualification:
-    """``skill``'s learned option (``run``) against the base (``base``), stage by stage; a
-    longer stage begins with the tasks of the shorter one, and the base grows as needed."""
-    stages, keep, reason = [], False, ""
+    """``skill``'s learned option (``runs``, one trial per world) against the base
+    (``bases``), stage by stage and world by world; a longer stage begins with the tasks of
+    the shorter one, the base grows as needed, and a world after one where the option was
+    worse is not run."""
+    stages: list[Comparison] = []
+    keep, reason = False, ""
     for n in sizes:
-        stages.append(compare(run.extend(n), base.extend(n), skill))
-        keep, reason = _verdict(stages[-1], n == sizes[-1], min_runs)
+        cmps: list[Comparison] = []
+        for world, run in runs.items():
+            cmps.append(compare(run.extend(n), bases[world].extend(n), skill, world))
+            if cmps[-1].worse_on:
+                break
+        stages.extend(cmps)
+        keep, reason = _verdict(cmps, n == sizes[-1], min_runs)
         if not keep:
             break
     return Qualification(skill, keep, reason, tuple(stages))
@@ -317,10 +344,14 @@ def qualify_options(
     env_kwargs: dict[str, Any] | None = None,
     hand_overrides: dict[str, Any] | None = None,
     workers: int = 1,
+    randomized: dict[str, Any] | None = None,
 ) -> tuple[OptionSet, list[Qualification]]:
     """Per skill, the learned option or its gait: the learned one where it is worse on no
     measure and better on one in the task (module docstring). ``confirm_episodes`` <=
-    ``episodes`` judges in one stage.
+    ``episodes`` judges in one stage. ``randomized``: ``Orient-v0`` keywords (a drawn
+    gripper per task, its sensors) of a second world in which every trial runs as well, on
+    the same starts; the option must be worse on no measure there either, and a measure on
+    which it is better there counts.
 
     The trials' tasks run in ``workers`` processes; the tie-break generators are reseeded
     per task on copies of the options (:mod:`dexgrip.training.tasks`), so the result does not
@@ -329,19 +360,34 @@ def qualify_options(
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
     sizes = (episodes,) if confirm_episodes <= episodes else (episodes, confirm_episodes)
+    worlds = {"nominal": dict(env_kwargs or {})}
+    if randomized is not None:
+        worlds["randomized"] = {**worlds["nominal"], **randomized}
     with task_pool(workers) as pool:
-        kwargs: dict[str, Any] = {"seed": seed, "explore": explore, "workers": workers}
-        kwargs.update(env_kwargs=dict(env_kwargs or {}), pool=pool)
+
+        def trials(options: list[Any]) -> dict[str, TrialRun]:
+            return {
+                world: TrialRun(
+                    OptionSet(options),
+                    seed=seed,
+                    explore=explore,
+                    env_kwargs=kwargs,
+                    pool=pool,
+                    workers=workers,
+                )
+                for world, kwargs in worlds.items()
+            }
+
         chosen = list(OptionSet.hand_coded(**(hand_overrides or {})))
-        base = TrialRun(OptionSet(chosen), **kwargs)
+        base = trials(chosen)
         report = []
         for i, skill in enumerate(SKILLS):
             if learned[i].source == "hand_coded":
                 continue
             candidate = [learned[i] if j == i else o for j, o in enumerate(chosen)]
-            run = TrialRun(OptionSet(candidate), **kwargs)
+            run = trials(candidate)
             report.append(_judge(skill, run, base, sizes, min_runs))
-            if report[-1].kept_learned:  # its trial becomes the next skill's base
+            if report[-1].kept_learned:  # its trials become the next skill's base
                 chosen, base = candidate, run
     result = OptionSet(chosen)
     result.files = {
