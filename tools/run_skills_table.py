@@ -6,7 +6,8 @@ python tools/run_skills_table.py RUN
 Reads ``RUN/skills/SKILL.json`` (online episodes, actions, wall time, the greedy evaluation
 of the learned skill and of its gait on the same starts) and ``RUN/options/qualification.json``
 (each stage of each skill: runs and drops charged to the option, tasks solved, median
-low-level actions, the paired difference and the one-sided p-values).
+low-level actions, the paired difference and the one-sided p-values; "randomised" after the
+tasks marks a stage on drawn grippers).
 """
 
 from __future__ import annotations
@@ -56,8 +57,10 @@ def qualification_table(report: Path) -> list[str]:
         for i, st in enumerate(entry["stages"]):
             last = i == len(entry["stages"]) - 1
             kept = ("yes" if entry["kept_learned"] else "no") if last else ""
+            world = "" if st.get("world", "nominal") == "nominal" else " randomised"
             rows.append(
-                f"| `{entry['skill']}` | {st['tasks']} | {st['learned_runs']} / {st['hand_runs']} "
+                f"| `{entry['skill']}` | {st['tasks']}{world} "
+                f"| {st['learned_runs']} / {st['hand_runs']} "
                 f"| {st['learned_drops']} / {st['hand_drops']} "
                 f"| {st['learned_success']:.1%} / {st['hand_success']:.1%} "
                 f"| {st['learned_low_level']:g} / {st['hand_low_level']:g} "
