@@ -37,6 +37,8 @@ def main() -> None:
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--seed", type=int, default=7919)
     args = p.parse_args()
+    if args.workers < 2:
+        p.error(f"--workers {args.workers}: compare one process with at least 2")
     series = TaskSeries(OptionSet.hand_coded(), ExploringRulePolicy(0.3, args.seed), args.seed)
     times: dict[int, list[float]] = {1: [], args.workers: []}
     reference: TaskResults | None = None

@@ -2,8 +2,9 @@
 
     python tools/paired_runs.py RUN HAND_CODED_RUN
 
-Both runs must have the same seed: their evaluations then start task ``k`` from the same
-orientation (and, randomised, the same drawn gripper for the same options and choices). For
+Both runs must have the same seed and start: their evaluations then start task ``k`` from
+the same orientation and, randomised, on the same drawn gripper (its sensors' noise follows
+the options' actions). For
 the nominal evaluation (``curves/orient_eval.csv``) and the randomised one
 (``curves/orient_eval_randomized.csv``) it prints per run: true success, drops per attempt,
 median and mean low-level actions; then the paired median difference, the ratio of the
@@ -27,11 +28,15 @@ CURVES = {"nominal": "orient_eval.csv", "randomised": "orient_eval_randomized.cs
 def columns(path: Path) -> dict[str, np.ndarray]:
     with path.open(newline="") as f:
         rows = list(csv.DictReader(f))
+    if not rows:
+        raise SystemExit(f"{path}: no episodes")
     return {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
 
 
-def seed(run: Path) -> int:
-    return load_run_config(run).seed
+def seed(run: Path) -> tuple[int, str]:
+    """The run's seed and high-level start: evaluations with equal ones are paired."""
+    cfg = load_run_config(run)
+    return cfg.seed, cfg.orient.start
 
 
 def describe(name: str, c: dict[str, np.ndarray]) -> str:
@@ -49,7 +54,7 @@ def main() -> None:
     p.add_argument("base", type=Path, help="the run to compare with (e.g. --skills hand-coded)")
     args = p.parse_args()
     if seed(args.run) != seed(args.base):
-        raise SystemExit(f"seeds differ ({seed(args.run)}, {seed(args.base)}): not paired")
+        raise SystemExit(f"seeds or starts differ ({seed(args.run)}, {seed(args.base)})")
     for world, name in CURVES.items():
         paths = (args.run / "curves" / name, args.base / "curves" / name)
         if not all(path.is_file() for path in paths):

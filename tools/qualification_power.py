@@ -44,10 +44,12 @@ def keep_probability(
 
 
 def from_report(path: Path) -> list[tuple[str, int, float]]:
-    """(skill, gait runs, gait drops per run) of every skill in a qualification report."""
+    """(skill, gait runs, gait drops per run) of every skill in a qualification report, from
+    the last stage on the model."""
     out = []
     for entry in json.loads(path.read_text())["skills"]:
-        last = entry["stages"][-1]
+        nominal = [s for s in entry["stages"] if s.get("world", "nominal") == "nominal"]
+        last = nominal[-1]  # the model's last stage (a later one may be on drawn grippers)
         runs = int(last["hand_runs"])
         if runs:
             out.append((entry["skill"], runs, last["hand_drops"] / runs))

@@ -203,6 +203,36 @@ def test_an_option_worse_on_randomised_grippers_keeps_its_gait(
     assert {world for world, *_ in calls} == {"nominal"}
 
 
+def test_better_on_drawn_grippers_alone_keeps_the_gait(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A tie on the model and faster on drawn grippers: the randomised world can only take an
+    option away, so the gait stays; a world that draws no gripper is refused."""
+    import dataclasses
+
+    import dexgrip.training.qualify as qualify
+
+    k = dexgrip.SKILLS.index("lift")
+
+    class FakeRun:
+        def __init__(self, options: OptionSet, **kwargs: object) -> None:
+            faster = options[k].source == "agent" and "randomize" in kwargs["env_kwargs"]  # type: ignore[operator]
+            self.low = 55 if faster else 60
+
+        def extend(self, tasks: int) -> Trial:
+            return _trial([0] * tasks, [1] * tasks, [self.low] * tasks, runs=1, k=k)
+
+    monkeypatch.setattr(qualify, "TrialRun", FakeRun)
+    options = [hand_coded_option(s) for s in dexgrip.SKILLS]
+    options[k] = dataclasses.replace(options[k], source="agent")
+    world = {"randomize": True}
+    _, (result,) = qualify_options(
+        OptionSet(options), episodes=6, confirm_episodes=40, randomized=world
+    )
+    assert result.stages[-1].world == "randomized" and result.stages[-1].better_on
+    assert not result.kept_learned and "better on no measure in 40 tasks" in result.reason
+    with pytest.raises(ValueError, match="draws no gripper"):
+        qualify_options(OptionSet(options), episodes=6, randomized={"sensors": "realistic"})
+
+
 def test_runs_that_share_a_learned_policy_keep_their_own_tie_break_streams() -> None:
     """An untrained twist breaks every tie with its generator: two runs over the same agent,
     extended in turn, are each the trial run alone."""

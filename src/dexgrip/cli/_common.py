@@ -150,14 +150,17 @@ def _add_high_level_flags(g: argparse._ArgumentGroup) -> None:
         "--checkpoint-every",
         type=positive_int,
         default=None,
-        help="high-level episodes between checkpoints (default 5)",
+        help="high-level training episodes between checkpoints (default 5)",
     )
 
 
 def _add_skill_flags(g: argparse._ArgumentGroup) -> None:
     """The flags of the skill phase."""
     g.add_argument(
-        "--workers", type=positive_int, default=None, help="skill training processes (default 2)"
+        "--workers",
+        type=positive_int,
+        default=None,
+        help="processes for skill training, qualification and evaluation (default 2)",
     )
     g.add_argument(
         "--skill-episodes",

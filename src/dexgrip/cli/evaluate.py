@@ -136,8 +136,10 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     """Evaluate and print."""
     from dexgrip.training.run_folder import atomic_write_json
 
-    if args.skill is not None and (args.randomize or args.sensors):
-        raise CliError("--randomize and --sensors apply to the task; drop them with --skill")
+    if args.skill is not None and (args.randomize or args.sensors or args.workers != 1):
+        raise CliError(
+            "--randomize, --sensors and --workers apply to the task; drop them with --skill"
+        )
     if args.skill is not None:
         summary = _evaluate_skill(args)
     elif args.task_prob is not None:

@@ -326,7 +326,8 @@ class PipelineConfig:
         skills: ``"learned"``, ``"hand-coded"``, or the path of an options folder.
         workers: processes that train skills, and run qualification's and the evaluations'
             tasks, in parallel (the results do not depend on it).
-        checkpoint_every: high-level episodes between checkpoints.
+        checkpoint_every: high-level training episodes between checkpoints (the evaluation
+            checkpoints after each chunk of tasks).
         skill_eval_episodes: greedy evaluation episodes per learned skill.
         qualify_episodes: high-level trials per learned skill against its gait (0 = keep all).
         qualify_confirm_episodes: trials that confirm a skill not worse in the first ones

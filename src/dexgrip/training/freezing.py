@@ -125,6 +125,7 @@ def _write_report(
             "episodes": cfg.qualify_episodes,
             "confirm_episodes": cfg.qualify_confirm_episodes,
             "randomized": cfg.randomize.qualify,
+            **_randomized_settings(cfg),
             "min_runs": MIN_RUNS,
             "max_skill_drop_rate": MAX_SKILL_DROP_RATE,
             "screened_out": rejected,
@@ -138,6 +139,14 @@ def _randomized_world(cfg: PipelineConfig) -> dict[str, Any] | None:
     if not cfg.randomize.qualify:
         return None
     return {"sensors": cfg.evaluation_sensors, "randomize": cfg.physics_ranges()}
+
+
+def _randomized_settings(cfg: PipelineConfig) -> dict[str, Any]:
+    """The report's record of the randomised trials' sensors and ranges (none: empty)."""
+    if not cfg.randomize.qualify:
+        return {}
+    ranges = cfg.physics_ranges().to_dict()
+    return {"randomized_sensors": cfg.evaluation_sensors, "randomized_ranges": ranges}
 
 
 def _qualified(folder: RunFolder, opts: OptionSet, cfg: PipelineConfig) -> OptionSet:

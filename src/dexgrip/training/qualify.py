@@ -28,7 +28,8 @@ report gives every count and p-value.
 
 **On grippers that are not the model** (``randomized``): each stage also runs on the same
 starts with a gripper drawn per task and its sensors, once the option was not worse on
-the model; it must be worse on no measure there either.
+the model; it must be worse on no measure there either. Only a measure on which it is better
+on the model keeps it; the report names those on which it is better there too.
 """
 
 from __future__ import annotations
@@ -301,9 +302,9 @@ def _verdict(cmps: list[Comparison], final: bool, min_runs: int) -> tuple[bool, 
         return True, ""
     if nominal.learned_runs < min_runs:
         return False, f"ran {nominal.learned_runs} times in {nominal.tasks} tasks (< {min_runs})"
-    better = [f"{m}{_where(c)}" for c in cmps for m in c.better_on]
-    if not better:
+    if not nominal.better_on:  # better on drawn grippers alone does not keep it
         return False, f"not worse, but better on no measure in {nominal.tasks} tasks"
+    better = [f"{m}{_where(c)}" for c in cmps for m in c.better_on]
     return True, f"better on {', '.join(better)}, worse on none in {nominal.tasks} tasks"
 
 
@@ -350,8 +351,8 @@ def qualify_options(
     measure and better on one in the task (module docstring). ``confirm_episodes`` <=
     ``episodes`` judges in one stage. ``randomized``: ``Orient-v0`` keywords (a drawn
     gripper per task, its sensors) of a second world in which every trial runs as well, on
-    the same starts; the option must be worse on no measure there either, and a measure on
-    which it is better there counts.
+    the same starts; the option must be worse on no measure there either (and still better
+    on one on the model).
 
     The trials' tasks run in ``workers`` processes; the tie-break generators are reseeded
     per task on copies of the options (:mod:`dexgrip.training.tasks`), so the result does not
@@ -361,6 +362,10 @@ def qualify_options(
         raise ValueError(f"episodes must be >= 1, got {episodes}")
     sizes = (episodes,) if confirm_episodes <= episodes else (episodes, confirm_episodes)
     worlds = {"nominal": dict(env_kwargs or {})}
+    if randomized is not None and "randomize" not in randomized:
+        raise ValueError(
+            f"randomized={randomized!r} draws no gripper; give it a 'randomize' entry or None"
+        )
     if randomized is not None:
         worlds["randomized"] = {**worlds["nominal"], **randomized}
     with task_pool(workers) as pool:

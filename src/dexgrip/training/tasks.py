@@ -19,7 +19,7 @@ import copy
 import json
 import math
 import numbers
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Generator, Iterator, Mapping
 from concurrent.futures import Executor
 from dataclasses import dataclass, field
 from typing import Any
@@ -194,8 +194,13 @@ def task_pool(workers: int) -> Iterator[Executor | None]:
     if workers == 1:
         yield None
         return
-    with worker_pool(workers) as pool:
+    pool = worker_pool(workers)
+    try:
         yield pool
+    except BaseException:  # the tasks write nothing: drop the queued ones, do not wait
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
 
 
 def chunk_size(count: int, workers: int) -> int:
@@ -223,16 +228,17 @@ def run_series(
     if size < 1:
         raise ValueError(f"chunk={chunk} must be >= 1")
     parts = []
-    for part in _chunks(series, first, count, size, pool):
-        parts.append(part)
-        if on_chunk is not None:
-            on_chunk(part)
+    with contextlib.closing(_chunks(series, first, count, size, pool)) as chunks:
+        for part in chunks:
+            parts.append(part)
+            if on_chunk is not None:
+                on_chunk(part)
     return TaskResults.joined(parts)
 
 
 def _chunks(
     series: TaskSeries, first: int, count: int, size: int, pool: Executor | None
-) -> Iterator[TaskResults]:
+) -> Generator[TaskResults, None, None]:
     starts = range(first, first + count, size)
     if pool is None or len(starts) == 1:  # one chunk: no process to start
         for start in starts:
