@@ -396,6 +396,11 @@ class PipelineConfig:
         """The :class:`~dexgrip.backends.PhysicsRanges` of the randomised evaluation."""
         return self.randomize.physics_ranges()
 
+    def randomized_world(self) -> dict[str, Any]:
+        """``dexgrip/Orient-v0`` keywords of a gripper drawn per task with the ``[randomize]``
+        sensors: the randomised evaluation's and qualification's."""
+        return {"sensors": self.evaluation_sensors, "randomize": self.physics_ranges()}
+
     def skill_config(self, skill: str) -> SkillTrainingConfig:
         """The :class:`SkillTrainingConfig` of ``skill``: the tuned defaults of its objective +
         overrides + seed."""

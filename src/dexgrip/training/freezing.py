@@ -125,7 +125,7 @@ def _write_report(
             "episodes": cfg.qualify_episodes,
             "confirm_episodes": cfg.qualify_confirm_episodes,
             "randomized": cfg.randomize.qualify,
-            **_randomized_settings(cfg),
+            **(_randomized_settings(cfg) if cfg.randomize.qualify else {}),
             "min_runs": MIN_RUNS,
             "max_skill_drop_rate": MAX_SKILL_DROP_RATE,
             "screened_out": rejected,
@@ -134,17 +134,8 @@ def _write_report(
     )
 
 
-def _randomized_world(cfg: PipelineConfig) -> dict[str, Any] | None:
-    """``Orient-v0`` keywords of qualification's randomised trials (None: none)."""
-    if not cfg.randomize.qualify:
-        return None
-    return {"sensors": cfg.evaluation_sensors, "randomize": cfg.physics_ranges()}
-
-
 def _randomized_settings(cfg: PipelineConfig) -> dict[str, Any]:
-    """The report's record of the randomised trials' sensors and ranges (none: empty)."""
-    if not cfg.randomize.qualify:
-        return {}
+    """The report's record of the randomised trials' sensors and ranges."""
     ranges = cfg.physics_ranges().to_dict()
     return {"randomized_sensors": cfg.evaluation_sensors, "randomized_ranges": ranges}
 
@@ -162,7 +153,7 @@ def _qualified(folder: RunFolder, opts: OptionSet, cfg: PipelineConfig) -> Optio
         env_kwargs=cfg.orient.margins(),
         hand_overrides=dict(cfg.option),
         workers=cfg.workers,
-        randomized=_randomized_world(cfg),
+        randomized=cfg.randomized_world() if cfg.randomize.qualify else None,
     )
     _write_report(folder, cfg, rejected, report)
     return chosen

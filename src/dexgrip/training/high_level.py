@@ -240,8 +240,9 @@ class _HighLevelRun:
             t0 = time.perf_counter()
 
         try:
-            workers = self.cfg.workers if pool is not None else 1
-            run_series(series, done, total - done, pool=pool, workers=workers, on_chunk=chunk_done)
+            run_series(
+                series, done, total - done, pool=pool, workers=self.cfg.workers, on_chunk=chunk_done
+            )
         finally:
             bar.close()
 
@@ -293,20 +294,17 @@ def evaluate_randomized(
     the wall seconds it took."""
     if not cfg.randomized_evaluation or cfg.randomized_episodes == 0:
         return None, 0.0
-    world = {"sensors": cfg.evaluation_sensors, "randomize": cfg.physics_ranges()}
-    series = TaskSeries(
-        options, agent, cfg.seed + EVAL_SEED_OFFSET, {**orient_env_kwargs(cfg.orient), **world}
-    )
+    world = {**orient_env_kwargs(cfg.orient), **cfg.randomized_world()}
+    series = TaskSeries(options, agent, cfg.seed + EVAL_SEED_OFFSET, world)
     t0 = time.perf_counter()
     bar = tqdm(total=cfg.randomized_episodes, desc="randomized", unit="ep", disable=quiet)
     try:
-        workers = cfg.workers if pool is not None else 1
         result = run_series(
             series,
             0,
             cfg.randomized_episodes,
             pool=pool,
-            workers=workers,
+            workers=cfg.workers,
             on_chunk=lambda part: bar.update(len(part)),
         )
     finally:

@@ -130,10 +130,10 @@ class TrialRun:
         policy = ExploringRulePolicy(explore, seed)
         self.series = TaskSeries(options, policy, seed, dict(env_kwargs or {}))
         self.pool, self.workers = pool, workers
-        self._parts: list[TaskResults] = []
+        self._done = TaskResults.joined([])
 
     def __len__(self) -> int:
-        return sum(len(p) for p in self._parts)
+        return len(self._done)
 
     def __enter__(self) -> TrialRun:
         return self
@@ -149,12 +149,12 @@ class TrialRun:
             more = run_series(
                 self.series, len(self), tasks - len(self), pool=self.pool, workers=self.workers
             )
-            self._parts = [TaskResults.joined([*self._parts, more])]
-        return self.trial().head(tasks)
+            self._done = TaskResults.joined([self._done, more])
+        return self._done.head(tasks)
 
     def trial(self) -> Trial:
         """Every task run so far, with every option's charges."""
-        return TaskResults.joined(self._parts)
+        return self._done
 
     def close(self) -> None:
         """Nothing to free (each chunk of tasks closes its env); for ``with`` blocks."""
