@@ -17,6 +17,7 @@ from dexgrip.backends import (
     PhysicsSample,
     SensorProfile,
 )
+from dexgrip.backends.sensors import SensorModel
 from dexgrip.envs.skill_env import SkillEnv
 from dexgrip.hierarchy import OptionSet, OrientEnv
 from dexgrip.hierarchy.rule import QuadrantRulePolicy
@@ -42,6 +43,26 @@ def test_realistic_imu_is_late_by_its_latency_at_its_rate() -> None:
         # a dropped sample makes the delivered one one interval older, never younger
         assert min(ages) == pytest.approx(REALISTIC.imu_latency, abs=1e-6)
         assert max(ages) <= REALISTIC.imu_latency + 4 * interval + 1e-6
+
+
+def test_imu_orientation_noise_has_its_profile_spread_and_the_gyro_its_own() -> None:
+    sigma, gyro_sigma = 0.01, 0.02
+    profile = SensorProfile(imu_rate=50.0, imu_noise=sigma, gyro_noise=gyro_sigma)
+    model = SensorModel(profile, np.random.default_rng(0))
+    truth = np.array([math.cos(0.3), math.sin(0.3), 0.0, 0.0])
+    model.begin(np.random.default_rng(1), 0.0, truth, np.zeros(3), np.zeros(3))
+    angles, gyros = [], []
+    for k in range(1, 2001):
+        model.record_imu(k * 0.02, truth, np.zeros(3), np.zeros(3))
+        if k % 5 == 0:  # read every fifth sample: the four before it are never delivered
+            sample = model.imu_reading(k * 0.02)
+            assert sample.time == pytest.approx(k * 0.02)
+            assert np.linalg.norm(sample.quat) == pytest.approx(1.0)
+            angles.append(angle_between(sample.quat, truth))
+            gyros.append(sample.gyro)
+    # the angle of a rotation vector with N(0, sigma) per axis: mean square 3 sigma^2
+    assert math.sqrt(np.mean(np.square(angles))) == pytest.approx(math.sqrt(3) * sigma, rel=0.1)
+    assert np.std(gyros) == pytest.approx(gyro_sigma, rel=0.1)
 
 
 def test_imu_reports_an_old_orientation_while_the_ball_turns() -> None:

@@ -205,7 +205,8 @@ class MujocoBackend(Backend):
         self._step = 0
         self.data.xfrc_applied[self._ball_body] = 0.0
         self._push_steps = 0
-        self._to_sample = self._imu_steps() if self._sensors.sample_interval else 0
+        self._sample_steps = self._imu_steps()  # the profile is fixed until the next reset
+        self._to_sample = self._sample_steps if self._sensors.sample_interval else 0
         if not self._sensors.profile.ideal:  # an ideal profile's reads skip the sensor model
             sd = self.data.sensordata
             self._sensors.begin(
@@ -267,7 +268,7 @@ class MujocoBackend(Backend):
             if sampling:
                 self._to_sample -= n
                 if self._to_sample == 0:
-                    self._to_sample = self._imu_steps()
+                    self._to_sample = self._sample_steps
                     self._sensors.record_imu(
                         float(self.data.time),
                         sd[self._imu_quat],

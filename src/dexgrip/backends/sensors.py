@@ -23,7 +23,7 @@ import math
 from collections import deque
 from dataclasses import asdict, dataclass, fields, replace
 from functools import cached_property
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -144,6 +144,27 @@ class ImuSample:
     accel: NDArray[np.float64]  # m/s^2
 
 
+class _Measured(NamedTuple):
+    """One IMU sample with its errors drawn but its orientation errors not yet applied: only
+    the sample that reaches the PC at a read is finished (:meth:`finished`)."""
+
+    time: float  # s, simulated clock
+    quat: NDArray[np.float64]  # true (w, x, y, z)
+    yaw: float  # heading error, rad
+    noise: NDArray[np.float64] | None  # orientation noise, a rotation vector, rad
+    gyro: NDArray[np.float64]  # rad/s, with its noise
+    accel: NDArray[np.float64]  # m/s^2, with its noise
+
+    def finished(self) -> ImuSample:
+        """The sample as the chip reports it: the heading error, then the noise, applied."""
+        q = self.quat
+        if self.yaw:
+            q = quat_multiply(_z_turn(self.yaw), q)  # a heading error about the world's z
+        if self.noise is not None:
+            q = quat_multiply(_small_rotation(self.noise), q)
+        return ImuSample(self.time, q / np.linalg.norm(q), self.gyro, self.accel)
+
+
 class SensorModel:
     """Turns true readings into what a profile's sensors report; one per backend.
 
@@ -154,7 +175,7 @@ class SensorModel:
     def __init__(self, profile: SensorProfile, rng: np.random.Generator) -> None:
         self.profile = profile
         self.rng = rng
-        self._samples: deque[ImuSample] = deque()
+        self._samples: deque[_Measured] = deque()
         self._delivered: ImuSample | None = None
         self._ir_offset = 0.0
         self._yaw = 0.0
@@ -177,7 +198,7 @@ class SensorModel:
         self._yaw_rate = float(rng.normal(0.0, p.yaw_drift)) if p.yaw_drift else 0.0
         self._last_time = time
         self.record_imu(time, quat, gyro, accel)
-        self._delivered = self._samples[-1]
+        self._delivered = self._samples[-1].finished()
 
     def record_imu(self, time: float, quat, gyro, accel) -> None:
         """The IMU takes a sample of the true motion at ``time`` (s)."""
@@ -187,11 +208,7 @@ class SensorModel:
         if p.yaw_drift_walk and dt:
             self._yaw_rate += float(rng.normal(0.0, p.yaw_drift_walk * math.sqrt(dt)))
         self._yaw += self._yaw_rate * dt
-        q = np.asarray(quat, dtype=np.float64)
-        if self._yaw:
-            q = quat_multiply(_z_turn(self._yaw), q)  # a heading error about the world's z
-        if p.imu_noise:
-            q = quat_multiply(_small_rotation(rng.normal(0.0, p.imu_noise, 3)), q)
+        noise = rng.normal(0.0, p.imu_noise, 3) if p.imu_noise else None
         g = np.array(gyro, dtype=np.float64)
         a = np.array(accel, dtype=np.float64)
         if p.gyro_noise:
@@ -200,13 +217,17 @@ class SensorModel:
             a = a + rng.normal(0.0, p.accel_noise, 3)
         lost = p.imu_dropout > 0 and rng.random() < p.imu_dropout
         if not lost or self._delivered is None:
-            self._samples.append(ImuSample(time, q / np.linalg.norm(q), g, a))
+            q = np.array(quat, dtype=np.float64)
+            self._samples.append(_Measured(time, q, self._yaw, noise, g, a))
 
     def imu_reading(self, now: float) -> ImuSample:
         """The newest sample that has reached the PC by ``now`` (s)."""
         due = now - self.profile.imu_latency + 1e-9
+        newest = None
         while self._samples and self._samples[0].time <= due:
-            self._delivered = self._samples.popleft()
+            newest = self._samples.popleft()
+        if newest is not None:
+            self._delivered = newest.finished()
         assert self._delivered is not None, "begin() first"
         return self._delivered
 
