@@ -312,6 +312,18 @@ def test_crash_during_training_resumes_with_the_same_greedy_checks(
     ).read_text()
 
 
+def test_greedy_checks_in_worker_processes_equal_those_in_one(tmp_path: Path) -> None:
+    orient = {"episodes": 4, "eval_episodes": 2, "check_every": 1, "check_episodes": 3}
+    rows = []
+    for workers in (1, 2):
+        cfg = resolve({"run": {"skills": "hand-coded", "workers": workers}, "orient": orient})
+        summary = run_pipeline(tmp_path / str(workers), cfg, quiet=True, plots=False)
+        assert summary["greedy_checks"] == 4
+        rows.append((tmp_path / str(workers) / "curves" / "orient_checks.csv").read_text())
+    assert rows[0] == rows[1]
+    assert len(rows[0].splitlines()) == 5  # a header and a row after each episode, in order
+
+
 def test_skills_must_be_freezable_before_training() -> None:
     from dexgrip.training.config import ConfigError
     from dexgrip.training.pipeline import check_skills_freezable, freezable_config

@@ -6,7 +6,9 @@ included), the env's ``np_random`` state, the generators of the frozen skill age
 tie-breaks) and the per-episode rows are written atomically to ``checkpoint/``; each env reset
 restores the simulator from a keyframe, so these states are all a resumed run needs. Every
 ``orient.check_every`` episodes a copy of the greedy policy runs on ``orient.check_episodes``
-fixed starts (:func:`~dexgrip.training.hierarchical.check_greedy`), for ``robust_after``.
+fixed starts (:func:`~dexgrip.training.hierarchical.check_greedy`), for ``robust_after``; with
+a process pool the checks run there while training goes on, and each checkpoint waits for
+the checks before it, so a checkpoint holds every check of its episodes.
 
 The evaluations run the agent as its file rebuilds it on tasks seeded one by one
 (:mod:`~dexgrip.training.tasks`), in chunks over a process pool, with a checkpoint after each
@@ -20,7 +22,7 @@ import copy
 import logging
 import time
 from collections.abc import Iterable
-from concurrent.futures import Executor
+from concurrent.futures import Executor, Future
 from pathlib import Path
 from typing import Any
 
@@ -115,11 +117,25 @@ def _show(bar: Any, rows: list[list[Any]], new: int) -> None:
     bar.update(new)
 
 
+def _greedy_check(
+    options: Any, orient: Any, agent: Any, episodes: int, seed: int
+) -> tuple[int, int, float]:
+    """One greedy check (:func:`check_greedy`) in an env of its own; a worker's task."""
+    env = make_orient_env(options, orient)
+    try:
+        return check_greedy(env, agent, episodes, seed=seed)
+    finally:
+        env.close()
+
+
 class _HighLevelRun:
     """The state of one high-level phase: env, agent, rows, timers; checkpoints it."""
 
-    def __init__(self, folder: RunFolder, cfg: PipelineConfig, options: Any) -> None:
-        self.folder, self.cfg, self.options = folder, cfg, options
+    def __init__(
+        self, folder: RunFolder, cfg: PipelineConfig, options: Any, pool: Executor | None = None
+    ) -> None:
+        self.folder, self.cfg, self.options, self.pool = folder, cfg, options, pool
+        self.pending: list[tuple[int, Future[tuple[int, int, float]]]] = []
         self.env = make_orient_env(options, cfg.orient)
         self.agent = make_orient_agent(self.env, cfg.orient)
         self.rows: dict[str, list[list[Any]]] = {"train": [], "eval": [], "checks": []}
@@ -161,6 +177,7 @@ class _HighLevelRun:
             )
 
     def checkpoint(self) -> None:
+        self.collect_checks()
         rows = self.rows
         self.folder.save_checkpoint(
             {
@@ -175,16 +192,31 @@ class _HighLevelRun:
         )
 
     def check(self, episodes_done: int) -> None:
-        """Run a copy of the greedy policy on the fixed starts; one row of checks."""
+        """Run a copy of the greedy policy on the fixed starts (in the pool if there is one);
+        one row of checks, now or at :meth:`collect_checks`."""
         oc = self.cfg.orient
-        if self.check_env is None:
-            self.check_env = make_orient_env(self.options, oc)
         t0 = time.perf_counter()
         # the check's own copy of the options: their generators stay untouched
-        self.check_env.unwrapped.option_set = copy.deepcopy(self.env.unwrapped.option_set)
+        options = copy.deepcopy(self.env.unwrapped.option_set)
         seed = self.cfg.seed + CHECK_SEED_OFFSET
-        result = check_greedy(self.check_env, self.agent, oc.check_episodes, seed=seed)
-        self.rows["checks"].append([episodes_done, *result])
+        if self.pool is not None:  # copies made now: training goes on with the originals
+            agent = copy.deepcopy(self.agent)
+            future = self.pool.submit(_greedy_check, options, oc, agent, oc.check_episodes, seed)
+            self.pending.append((episodes_done, future))
+        else:
+            if self.check_env is None:
+                self.check_env = make_orient_env(self.options, oc)
+            self.check_env.unwrapped.option_set = options
+            result = check_greedy(self.check_env, self.agent, oc.check_episodes, seed=seed)
+            self.rows["checks"].append([episodes_done, *result])
+        self.timing["check_seconds"] += time.perf_counter() - t0
+
+    def collect_checks(self) -> None:
+        """Wait for the checks still running in the pool; their rows, in order."""
+        t0 = time.perf_counter()
+        for episodes_done, future in self.pending:
+            self.rows["checks"].append([episodes_done, *future.result()])
+        self.pending = []
         self.timing["check_seconds"] += time.perf_counter() - t0
 
     def run_training(self, total: int, seed: int, *, quiet: bool) -> None:
@@ -247,6 +279,8 @@ class _HighLevelRun:
             bar.close()
 
     def close(self) -> None:
+        for _, future in self.pending:
+            future.cancel()
         self.env.close()
         if self.check_env is not None:
             self.check_env.close()
@@ -262,8 +296,9 @@ def train_high_level(
 ) -> HighLevelResult:
     """Train and evaluate the high level with checkpoints; ``(agent, train, eval, checks,
     timing)`` (``checks``: rows of :data:`CHECK_COLUMNS`; ``timing``: :data:`TIMERS`, s).
-    The evaluation's tasks run in ``pool`` (a process pool of ``cfg.workers``) if given."""
-    run = _HighLevelRun(folder, cfg, options)
+    The greedy checks and the evaluation's tasks run in ``pool`` (a process pool of
+    ``cfg.workers``) if given."""
+    run = _HighLevelRun(folder, cfg, options, pool)
     try:
         run.restore()
         run.run_training(cfg.orient.episodes, cfg.seed, quiet=quiet)
