@@ -257,6 +257,69 @@ def test_runs_that_share_a_learned_policy_keep_their_own_tie_break_streams() -> 
         assert np.array_equal(trial.actions, alone.actions)
 
 
+def _untrained_twist() -> tuple[OptionSet, OptionSet, int]:
+    """The gaits, and the gaits with an untrained agent as ``rotate_right`` (starting where
+    the gait starts); its index."""
+    import dataclasses
+
+    from dexgrip.agents import SarsaLambda
+    from dexgrip.hierarchy.options import SKILL_ACTION_SPACE, SKILL_OBSERVATION_SPACE
+
+    agent = SarsaLambda(
+        SKILL_OBSERVATION_SPACE, SKILL_ACTION_SPACE, alpha=0.1, gamma=0.9, epsilon=0.1
+    )
+    gaits = OptionSet.hand_coded()
+    k = dexgrip.SKILLS.index("rotate_right")
+    options = list(gaits)
+    options[k] = dataclasses.replace(gaits[k], policy=agent, source="agent")
+    return gaits, OptionSet(options), k
+
+
+@pytest.mark.parametrize("world", [{}, {"randomize": True, "sensors": "realistic"}])
+def test_a_trial_over_a_base_takes_from_it_the_tasks_its_option_never_ran_in(
+    world: dict, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import dexgrip.training.qualify as qualify
+
+    gaits, candidate, k = _untrained_twist()
+    alone = trial_in_context(candidate, 8, seed=5, env_kwargs=world)
+    ran: list[int] = []
+    real = qualify.run_listed
+
+    def listed(series: object, tasks: list[int], **kwargs: object) -> Trial:
+        ran.extend(int(t) for t in tasks)
+        return real(series, tasks, **kwargs)
+
+    base = TrialRun(gaits, seed=5, env_kwargs=world)
+    shared = TrialRun(candidate, seed=5, env_kwargs=world, base=base, differs_at=k)
+    monkeypatch.setattr(qualify, "run_listed", listed, raising=True)
+    shared.extend(3)
+    trial = shared.extend(8)
+    used = base.trial().runs[:, k] > 0
+    assert ran == list(np.flatnonzero(used)) and 0 < len(ran) < 8  # only where the twist ran
+    assert trial.episodes.rows() == alone.episodes.rows()
+    assert trial.physics == alone.physics
+    for name in ("runs", "drops", "actions"):
+        assert np.array_equal(getattr(trial, name), getattr(alone, name))
+
+
+def test_a_base_must_differ_at_one_option_that_starts_alike() -> None:
+    import dataclasses
+
+    gaits, candidate, k = _untrained_twist()
+    base = TrialRun(gaits, seed=5)
+    with pytest.raises(ValueError, match="differs_at"):
+        TrialRun(candidate, seed=5, base=base)
+    with pytest.raises(ValueError, match="base"):
+        TrialRun(candidate, seed=6, base=base, differs_at=k)
+    with pytest.raises(ValueError, match="base"):
+        TrialRun(candidate, seed=5, base=base, differs_at=k - 1)
+    anywhere = list(candidate)
+    anywhere[k] = dataclasses.replace(candidate[k], initiation="held")
+    with pytest.raises(ValueError, match="base"):
+        TrialRun(OptionSet(anywhere), seed=5, base=base, differs_at=k)
+
+
 def test_an_extended_trial_is_the_longer_trial() -> None:
     options = OptionSet.hand_coded()
     run = TrialRun(options, seed=3)

@@ -42,12 +42,13 @@ from typing import Any
 import numpy as np
 
 from dexgrip.constants import SKILLS
-from dexgrip.hierarchy.options import OptionSet
+from dexgrip.hierarchy.options import Option, OptionSet
 from dexgrip.hierarchy.rule import ExploringRulePolicy
 from dexgrip.training.tasks import (
     OptionLedger,
     TaskResults,
     TaskSeries,
+    run_listed,
     run_series,
     task_pool,
 )
@@ -65,6 +66,7 @@ __all__ = [
     "p_greater",
     "p_more_drops",
     "qualify_options",
+    "starts_alike",
     "trial_in_context",
 ]
 
@@ -115,6 +117,11 @@ class TrialRun:
     of the learned policies and of the exploring rule are reseeded for each task, so runs
     that share options do not share their streams, and ``pool`` (a process pool of
     ``workers``) changes the wall time only.
+
+    ``base``: a trial with the same seed, exploration and env whose options differ from these
+    at position ``differs_at`` only, by an option that can start where this one can
+    (:func:`starts_alike`). Until that option first runs, a task of both is the same task,
+    so a task in which the base never ran it is taken from the base, not run again.
     """
 
     def __init__(
@@ -126,11 +133,16 @@ class TrialRun:
         env_kwargs: dict[str, Any] | None = None,
         pool: Executor | None = None,
         workers: int = 1,
+        base: TrialRun | None = None,
+        differs_at: int | None = None,
     ) -> None:
         policy = ExploringRulePolicy(explore, seed)
         self.series = TaskSeries(options, policy, seed, dict(env_kwargs or {}))
         self.pool, self.workers = pool, workers
         self._done = TaskResults.joined([])
+        if base is not None:
+            _check_base(self.series, base.series, differs_at)
+        self.base, self.differs_at = base, differs_at
 
     def __len__(self) -> int:
         return len(self._done)
@@ -142,15 +154,26 @@ class TrialRun:
         self.close()
 
     def extend(self, tasks: int) -> Trial:
-        """The trial's first ``tasks`` tasks, running those not run yet."""
+        """The trial's first ``tasks`` tasks, running those not run yet (and not taken from
+        the base)."""
         if tasks < 0:
             raise ValueError(f"tasks must be >= 0, got {tasks}")
         if tasks > len(self):
-            more = run_series(
-                self.series, len(self), tasks - len(self), pool=self.pool, workers=self.workers
-            )
-            self._done = TaskResults.joined([self._done, more])
+            self._done = TaskResults.joined([self._done, self._more(tasks)])
         return self._done.head(tasks)
+
+    def _more(self, tasks: int) -> TaskResults:
+        """Tasks ``len(self)`` to ``tasks - 1``."""
+        first, count = len(self), tasks - len(self)
+        pool, workers = self.pool, self.workers
+        if self.base is None or self.differs_at is None:
+            return run_series(self.series, first, count, pool=pool, workers=workers)
+        base = self.base.extend(tasks).take(range(first, tasks))
+        ran = base.runs[:, self.differs_at] > 0
+        own = run_listed(self.series, first + np.flatnonzero(ran), pool=pool, workers=workers)
+        both = TaskResults.joined([own, base.take(np.flatnonzero(~ran))])
+        order = np.argsort(np.concatenate([np.flatnonzero(ran), np.flatnonzero(~ran)]))
+        return both.take(order)
 
     def trial(self) -> Trial:
         """Every task run so far, with every option's charges."""
@@ -158,6 +181,31 @@ class TrialRun:
 
     def close(self) -> None:
         """Nothing to free (each chunk of tasks closes its env); for ``with`` blocks."""
+
+
+def starts_alike(a: Option, b: Option) -> bool:
+    """Whether two options can start in the same high-level states (held or not, target on
+    top or not): the only way an option that does not run changes a task."""
+    states = [(held, on_top) for held in (False, True) for on_top in (False, True)]
+    return all(a.can_start(*st) == b.can_start(*st) for st in states) and a.skill == b.skill
+
+
+def _check_base(series: TaskSeries, base: TaskSeries, differs_at: int | None) -> None:
+    """Refuse a base whose tasks are not this trial's where ``differs_at`` does not run."""
+    if differs_at is None or not 0 <= differs_at < len(SKILLS):
+        raise ValueError(f"differs_at={differs_at!r}: give the option's index 0-7 with a base")
+    pairs = enumerate(zip(series.options, base.options, strict=True))
+    same = (
+        series.seed == base.seed
+        and series.policy.explore == base.policy.explore
+        and dict(series.env_kwargs) == dict(base.env_kwargs)
+        and all(a is b for j, (a, b) in pairs if j != differs_at)
+    )
+    if not same or not starts_alike(series.options[differs_at], base.options[differs_at]):
+        raise ValueError(
+            "base: its seed, exploration, env and options (but the one at differs_at, which "
+            "must start where this one does) must be this trial's"
+        )
 
 
 def trial_in_context(
@@ -370,7 +418,9 @@ def qualify_options(
         worlds["randomized"] = {**worlds["nominal"], **randomized}
     with task_pool(workers) as pool:
 
-        def trials(options: list[Any]) -> dict[str, TrialRun]:
+        def trials(
+            options: list[Any], base: dict[str, TrialRun] | None = None, at: int | None = None
+        ) -> dict[str, TrialRun]:
             return {
                 world: TrialRun(
                     OptionSet(options),
@@ -379,6 +429,8 @@ def qualify_options(
                     env_kwargs=kwargs,
                     pool=pool,
                     workers=workers,
+                    base=None if base is None else base[world],
+                    differs_at=at,
                 )
                 for world, kwargs in worlds.items()
             }
@@ -390,7 +442,8 @@ def qualify_options(
             if learned[i].source == "hand_coded":
                 continue
             candidate = [learned[i] if j == i else o for j, o in enumerate(chosen)]
-            run = trials(candidate)
+            shares = starts_alike(learned[i], chosen[i])
+            run = trials(candidate, base, i) if shares else trials(candidate)
             report.append(_judge(skill, run, base, sizes, min_runs))
             if report[-1].kept_learned:  # its trials become the next skill's base
                 chosen, base = candidate, run

@@ -19,7 +19,7 @@ import copy
 import json
 import math
 import numbers
-from collections.abc import Callable, Generator, Iterator, Mapping
+from collections.abc import Callable, Generator, Iterable, Iterator, Mapping, Sequence
 from concurrent.futures import Executor
 from dataclasses import dataclass, field
 from typing import Any
@@ -38,8 +38,10 @@ __all__ = [
     "TaskResults",
     "TaskSeries",
     "chunk_size",
+    "run_listed",
     "run_series",
     "run_tasks",
+    "run_tasks_at",
     "task_pool",
     "task_seed",
 ]
@@ -121,6 +123,18 @@ class TaskResults:
             self.physics[:tasks],
         )
 
+    def take(self, indices: Iterable[int]) -> TaskResults:
+        """The tasks at ``indices`` (positions in these results), in that order."""
+        rows = self.episodes.rows()
+        picks = np.fromiter(indices, dtype=np.int64)
+        return TaskResults(
+            OrientEpisodes.from_rows([rows[k] for k in picks]),
+            self.runs[picks],
+            self.drops[picks],
+            self.actions[picks],
+            tuple(self.physics[k] for k in picks) if self.physics else (),
+        )
+
     @classmethod
     def joined(cls, parts: list[TaskResults]) -> TaskResults:
         """The parts one after another."""
@@ -166,6 +180,14 @@ def run_tasks(series: TaskSeries, first: int, count: int) -> TaskResults:
     the series' policies and options are not changed)."""
     if first < 0 or count < 0:
         raise ValueError(f"first={first} and count={count} must be >= 0")
+    return run_tasks_at(series, range(first, first + count))
+
+
+def run_tasks_at(series: TaskSeries, tasks: Sequence[int]) -> TaskResults:
+    """The tasks numbered ``tasks`` of ``series``, in that order, in this process (on a copy:
+    the series' policies and options are not changed)."""
+    if any(k < 0 for k in tasks):
+        raise ValueError(f"task numbers must be >= 0, got {min(tasks)}")
     series = copy.deepcopy(series)
     env = OptionLedger(
         gym.make("dexgrip/Orient-v0", options=series.options, **dict(series.env_kwargs))
@@ -173,7 +195,7 @@ def run_tasks(series: TaskSeries, first: int, count: int) -> TaskResults:
     parts, physics = [], []
     try:
         options = env.unwrapped.option_set  # type: ignore[attr-defined]
-        for k in range(first, first + count):
+        for k in tasks:
             reset_seed = _reseed(series.policy, options, task_seed(series.seed, k))
             parts.append(evaluate_orient(env, series.policy, 1, seed=reset_seed))
             drawn = env.unwrapped.physics  # type: ignore[attr-defined]
@@ -227,8 +249,33 @@ def run_series(
     size = chunk_size(count, workers) if chunk is None else chunk
     if size < 1:
         raise ValueError(f"chunk={chunk} must be >= 1")
+    groups = [range(k, min(k + size, first + count)) for k in range(first, first + count, size)]
+    return _run_groups(series, groups, pool, on_chunk)
+
+
+def run_listed(
+    series: TaskSeries,
+    tasks: Iterable[int],
+    *,
+    pool: Executor | None = None,
+    workers: int = 1,
+) -> TaskResults:
+    """The tasks numbered ``tasks`` of ``series``, in that order, in chunks of
+    :func:`chunk_size` run in ``pool``: each the same task as in :func:`run_series`."""
+    listed = [int(k) for k in tasks]
+    size = chunk_size(len(listed), workers)
+    groups = [listed[j : j + size] for j in range(0, len(listed), size)]
+    return _run_groups(series, groups, pool, None)
+
+
+def _run_groups(
+    series: TaskSeries,
+    groups: Sequence[Sequence[int]],
+    pool: Executor | None,
+    on_chunk: Callable[[TaskResults], None] | None,
+) -> TaskResults:
     parts = []
-    with contextlib.closing(_chunks(series, first, count, size, pool)) as chunks:
+    with contextlib.closing(_chunks(series, groups, pool)) as chunks:
         for part in chunks:
             parts.append(part)
             if on_chunk is not None:
@@ -237,16 +284,13 @@ def run_series(
 
 
 def _chunks(
-    series: TaskSeries, first: int, count: int, size: int, pool: Executor | None
+    series: TaskSeries, groups: Sequence[Sequence[int]], pool: Executor | None
 ) -> Generator[TaskResults, None, None]:
-    starts = range(first, first + count, size)
-    if pool is None or len(starts) == 1:  # one chunk: no process to start
-        for start in starts:
-            yield run_tasks(series, start, min(size, first + count - start))
+    if pool is None or len(groups) == 1:  # one chunk: no process to start
+        for group in groups:
+            yield run_tasks_at(series, group)
         return
-    futures = [
-        pool.submit(run_tasks, series, start, min(size, first + count - start)) for start in starts
-    ]
+    futures = [pool.submit(run_tasks_at, series, group) for group in groups]
     try:
         for future in futures:
             yield future.result()
