@@ -65,6 +65,37 @@ def test_imu_orientation_noise_has_its_profile_spread_and_the_gyro_its_own() -> 
     assert np.std(gyros) == pytest.approx(gyro_sigma, rel=0.1)
 
 
+def test_imu_reading_is_the_truth_turned_by_the_heading_error_then_the_noise() -> None:
+    """Every reading against the model written out: each sample draws its yaw walk, noise,
+    gyro and accelerometer errors and its loss in this order; the reading is the newest
+    sample not lost, its true quaternion turned by the heading error, then by the noise."""
+    from dexgrip.backends.sensors import _small_rotation, _z_turn
+    from dexgrip.rotations import quat_multiply
+
+    p = SensorProfile(
+        imu_rate=50.0, imu_noise=0.02, imu_dropout=0.3, yaw_drift=0.05, yaw_drift_walk=0.01,
+        gyro_noise=0.01, accel_noise=0.05,
+    )  # fmt: skip
+    model, rng = SensorModel(p, np.random.default_rng(0)), np.random.default_rng(3)
+    truth = [np.array([math.cos(0.01 * k), 0.0, math.sin(0.01 * k), 0.0]) for k in range(400)]
+    model.begin(np.random.default_rng(3), 0.0, truth[0], np.zeros(3), np.zeros(3))
+    yaw_rate, yaw, expected = rng.normal(0.0, p.yaw_drift), 0.0, None
+    for k in range(400):
+        if k:
+            model.record_imu(0.02 * k, truth[k], np.zeros(3), np.zeros(3))
+            yaw_rate += rng.normal(0.0, p.yaw_drift_walk * math.sqrt(0.02))
+        yaw += yaw_rate * (0.02 if k else 0.0)
+        noise, gyro = rng.normal(0.0, p.imu_noise, 3), rng.normal(0.0, p.gyro_noise, 3)
+        rng.normal(0.0, p.accel_noise, 3)
+        if rng.random() >= p.imu_dropout or expected is None:
+            q = quat_multiply(_small_rotation(noise), quat_multiply(_z_turn(yaw), truth[k]))
+            expected = (q / np.linalg.norm(q), gyro)
+        if k % 4 == 3:
+            sample = model.imu_reading(0.02 * k)
+            np.testing.assert_allclose(sample.quat, expected[0], rtol=0, atol=1e-15)
+            np.testing.assert_allclose(sample.gyro, expected[1], rtol=0, atol=1e-15)
+
+
 def test_imu_reports_an_old_orientation_while_the_ball_turns() -> None:
     profile = SensorProfile(imu_rate=50.0, imu_latency=0.2)  # one control period late
     env = SkillEnv("rotate_right", backend=MujocoBackend(sensors=profile, seed=0))

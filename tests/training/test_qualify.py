@@ -316,8 +316,38 @@ def test_a_base_must_differ_at_one_option_that_starts_alike() -> None:
         TrialRun(candidate, seed=5, base=base, differs_at=k - 1)
     anywhere = list(candidate)
     anywhere[k] = dataclasses.replace(candidate[k], initiation="held")
-    with pytest.raises(ValueError, match="base"):
+    with pytest.raises(ValueError, match="other states"):
         TrialRun(OptionSet(anywhere), seed=5, base=base, differs_at=k)
+    with pytest.raises(ValueError, match="needs a base"):
+        TrialRun(candidate, seed=5, differs_at=k)
+    with pytest.raises(ValueError, match="differs_at=True"):
+        TrialRun(candidate, seed=5, base=base, differs_at=True)
+    twice = list(candidate)  # the learned policy at two positions: one tie-break stream
+    twice[k + 1] = dataclasses.replace(twice[k + 1], policy=candidate[k].policy)
+    other_base = list(gaits)
+    other_base[k + 1] = twice[k + 1]
+    with pytest.raises(ValueError, match="its own policy"):
+        TrialRun(
+            OptionSet(twice), seed=5, base=TrialRun(OptionSet(other_base), seed=5), differs_at=k
+        )
+
+
+def test_a_chain_of_bases_gives_the_trials_run_alone() -> None:
+    """A kept option's trial becomes the next one's base (as in qualify_options)."""
+    import dataclasses
+
+    gaits, candidate, k = _untrained_twist()
+    low = dexgrip.SKILLS.index("lower")
+    kept = list(gaits)
+    kept[low] = dataclasses.replace(gaits[low], source="agent")
+    first = TrialRun(OptionSet(kept), seed=5, base=TrialRun(gaits, seed=5), differs_at=low)
+    first.extend(6)
+    both = list(kept)
+    both[k] = candidate[k]
+    second = TrialRun(OptionSet(both), seed=5, base=first, differs_at=k)
+    alone = trial_in_context(OptionSet(both), 6, seed=5)
+    assert second.extend(6).episodes.rows() == alone.episodes.rows()
+    assert np.array_equal(second.trial().actions, alone.actions)
 
 
 def test_an_extended_trial_is_the_longer_trial() -> None:

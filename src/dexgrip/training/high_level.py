@@ -30,9 +30,11 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from dexgrip.agents import load_agent
+from dexgrip.hierarchy import OptionSet
 from dexgrip.training.config import PipelineConfig
 from dexgrip.training.hierarchical import (
     OrientEpisodes,
+    OrientTrainingConfig,
     check_greedy,
     make_orient_agent,
     make_orient_env,
@@ -118,7 +120,7 @@ def _show(bar: Any, rows: list[list[Any]], new: int) -> None:
 
 
 def _greedy_check(
-    options: Any, orient: Any, agent: Any, episodes: int, seed: int
+    options: OptionSet, orient: OrientTrainingConfig, agent: Any, episodes: int, seed: int
 ) -> tuple[int, int, float]:
     """One greedy check (:func:`check_greedy`) in an env of its own; a worker's task."""
     env = make_orient_env(options, orient)
@@ -212,10 +214,11 @@ class _HighLevelRun:
         self.timing["check_seconds"] += time.perf_counter() - t0
 
     def collect_checks(self) -> None:
-        """Wait for the checks still running in the pool; their rows, in order."""
+        """Wait for the checks still running in the pool; their rows, in order (a check that
+        failed in its worker raises here, at the checkpoint after it)."""
         t0 = time.perf_counter()
-        for episodes_done, future in self.pending:
-            self.rows["checks"].append([episodes_done, *future.result()])
+        rows = [[episodes_done, *future.result()] for episodes_done, future in self.pending]
+        self.rows["checks"].extend(rows)
         self.pending = []
         self.timing["check_seconds"] += time.perf_counter() - t0
 
@@ -252,9 +255,9 @@ class _HighLevelRun:
             action_space=self.env.action_space,
         )
 
-    def run_evaluation(self, seed: int, pool: Executor | None, *, quiet: bool) -> None:
+    def run_evaluation(self, seed: int, *, quiet: bool) -> None:
         """The greedy evaluation's tasks from where its rows stand (seeded task by task from
-        ``seed``, in chunks over ``pool``; a checkpoint after each chunk)."""
+        ``seed``, in chunks over the run's pool; a checkpoint after each chunk)."""
         done, total = len(self.rows["eval"]), self.cfg.orient.eval_episodes
         if done >= total:
             return
@@ -273,7 +276,12 @@ class _HighLevelRun:
 
         try:
             run_series(
-                series, done, total - done, pool=pool, workers=self.cfg.workers, on_chunk=chunk_done
+                series,
+                done,
+                total - done,
+                pool=self.pool,
+                workers=self.cfg.workers,
+                on_chunk=chunk_done,
             )
         finally:
             bar.close()
@@ -302,7 +310,7 @@ def train_high_level(
     try:
         run.restore()
         run.run_training(cfg.orient.episodes, cfg.seed, quiet=quiet)
-        run.run_evaluation(cfg.seed + EVAL_SEED_OFFSET, pool, quiet=quiet)
+        run.run_evaluation(cfg.seed + EVAL_SEED_OFFSET, quiet=quiet)
         if not run.rows["train"] and not run.rows["eval"]:
             run.checkpoint()
     finally:

@@ -30,6 +30,11 @@ report gives every count and p-value.
 starts with a gripper drawn per task and its sensors, once the option was not worse on
 the model; it must be worse on no measure there either. Only a measure on which it is better
 on the model keeps it; the report names those on which it is better there too.
+
+**Tasks shared with the base**: a learned option's trial differs from the trial it is judged
+against in that option only, so until the option first runs, a task of both is the same task;
+a task in which the base never ran the gait of that skill is taken from the base, not run
+again (:class:`TrialRun`). The decision is the one that running every task gives.
 """
 
 from __future__ import annotations
@@ -118,10 +123,11 @@ class TrialRun:
     that share options do not share their streams, and ``pool`` (a process pool of
     ``workers``) changes the wall time only.
 
-    ``base``: a trial with the same seed, exploration and env whose options differ from these
-    at position ``differs_at`` only, by an option that can start where this one can
-    (:func:`starts_alike`). Until that option first runs, a task of both is the same task,
-    so a task in which the base never ran it is taken from the base, not run again.
+    ``base``: a trial with the same seed, exploration and env whose options are these but at
+    position ``differs_at``, where it holds one that can start where this one can
+    (:func:`starts_alike`). Until the option at that position first runs, a task of both is
+    the same task, so a task in which the base never ran its option there is taken from the
+    base, not run again.
     """
 
     def __init__(
@@ -142,7 +148,9 @@ class TrialRun:
         self._done = TaskResults.joined([])
         if base is not None:
             _check_base(self.series, base.series, differs_at)
-        self.base, self.differs_at = base, differs_at
+        elif differs_at is not None:
+            raise ValueError(f"differs_at={differs_at!r} needs a base trial; give base=")
+        self.base, self.differs_at = base, None if differs_at is None else int(differs_at)
 
     def __len__(self) -> int:
         return len(self._done)
@@ -166,7 +174,7 @@ class TrialRun:
         """Tasks ``len(self)`` to ``tasks - 1``."""
         first, count = len(self), tasks - len(self)
         pool, workers = self.pool, self.workers
-        if self.base is None or self.differs_at is None:
+        if self.base is None or self.differs_at is None:  # both or neither
             return run_series(self.series, first, count, pool=pool, workers=workers)
         base = self.base.extend(tasks).take(range(first, tasks))
         ran = base.runs[:, self.differs_at] > 0
@@ -190,22 +198,32 @@ def starts_alike(a: Option, b: Option) -> bool:
     return all(a.can_start(*st) == b.can_start(*st) for st in states) and a.skill == b.skill
 
 
-def _check_base(series: TaskSeries, base: TaskSeries, differs_at: int | None) -> None:
+def _check_base(series: TaskSeries, base: TaskSeries, differs_at: Any) -> None:
     """Refuse a base whose tasks are not this trial's where ``differs_at`` does not run."""
-    if differs_at is None or not 0 <= differs_at < len(SKILLS):
+    if isinstance(differs_at, bool) or not isinstance(differs_at, int | np.integer):
         raise ValueError(f"differs_at={differs_at!r}: give the option's index 0-7 with a base")
-    pairs = enumerate(zip(series.options, base.options, strict=True))
-    same = (
-        series.seed == base.seed
-        and series.policy.explore == base.policy.explore
-        and dict(series.env_kwargs) == dict(base.env_kwargs)
-        and all(a is b for j, (a, b) in pairs if j != differs_at)
-    )
-    if not same or not starts_alike(series.options[differs_at], base.options[differs_at]):
-        raise ValueError(
-            "base: its seed, exploration, env and options (but the one at differs_at, which "
-            "must start where this one does) must be this trial's"
-        )
+    at = int(differs_at)
+    if not 0 <= at < len(SKILLS):
+        raise ValueError(f"differs_at={at}: give the option's index 0-7 with a base")
+    for name, mine, theirs in (
+        ("seed", series.seed, base.seed),
+        ("explore", series.policy.explore, base.policy.explore),
+        ("env_kwargs", dict(series.env_kwargs), dict(base.env_kwargs)),
+    ):
+        if mine != theirs:
+            raise ValueError(f"base: its {name} {theirs!r} is not this trial's {mine!r}")
+    for j, (a, b) in enumerate(zip(series.options, base.options, strict=True)):
+        if j != at and a is not b:
+            raise ValueError(f"base: its option {j} ({b.skill}) is not this trial's option")
+    a, b = series.options[at], base.options[at]
+    if not starts_alike(a, b):
+        raise ValueError(f"base: its {b.skill} starts in other states than this trial's")
+    for options, option in ((series.options, a), (base.options, b)):
+        if any(o.policy is option.policy for j, o in enumerate(options) if j != at):
+            raise ValueError(
+                f"base: the policy of {option.skill} is also another option's; give each "
+                "option its own policy (each has its own tie-break generator)"
+            )
 
 
 def trial_in_context(
