@@ -173,6 +173,25 @@ class _Receiver(can.Listener):
         pass
 
 
+@dataclass(frozen=True)
+class _ClosedBurst:
+    """The finger frames as a ControllerStatus frame (the end of a burst) found them.
+
+    ``bursts``: status frames received by then; ``echoes``: each finger's latest CounterEcho;
+    ``after_echo``: the status CounterEcho each finger's frame came after; ``complete``: every
+    finger sent a frame since the status frame before.
+    """
+
+    bursts: int
+    echoes: tuple[int, ...]
+    after_echo: tuple[int | None, ...]
+    complete: bool
+
+    def echo(self, counter: int) -> bool:
+        """Whether every finger of this complete burst echoed ``counter``."""
+        return self.complete and all(e == counter for e in self.echoes)
+
+
 class CanBackend(Backend):
     """The gripper over CAN, per the contract in ``gripper.dbc`` (see ``docs/can_protocol.md``).
 
@@ -258,6 +277,9 @@ class CanBackend(Backend):
         self._finger_status = [0] * N_FINGERS
         self._bursts = 0  # ControllerStatus frames received (duplicates not counted)
         self._fingers_since_status = 0
+        # the fingers as the latest status frame found them (later finger frames do not change
+        # it): waits judge a burst by this, not by frames that already belong to the next one
+        self._last_burst: _ClosedBurst | None = None
         self._status: dict[str, float] | None = None
         self._status_time = -math.inf
         self._reading_time = 0.0
@@ -369,9 +391,9 @@ class CanBackend(Backend):
                         or self._controller_change is not None
                         or self._activation_refused(counter, bursts) is not None
                         or (
-                            self._bursts > bursts
-                            and all(e == counter for e in self._finger_echo)
-                            and all(b == self._bursts for b in self._finger_burst)
+                            self._last_burst is not None
+                            and self._last_burst.bursts > bursts
+                            and self._last_burst.echo(counter)
                             and self._status is not None
                             and int(self._status["State"]) == ControllerState.ACTIVE
                         )
@@ -514,9 +536,10 @@ class CanBackend(Backend):
                         st is not None
                         and int(st["CounterEcho"]) == counter
                         and int(st["State"]) == ControllerState.READY
-                        and all(b == self._bursts for b in self._finger_burst)
+                        and self._last_burst is not None
+                        and self._last_burst.complete
                         # fingers sent after the reset: received after a status that echoed it
-                        and all(e == counter for e in self._finger_after_echo)
+                        and all(e == counter for e in self._last_burst.after_echo)
                     ):
                         break
                     now = time.monotonic()
@@ -978,6 +1001,12 @@ class CanBackend(Backend):
                     self.stats["duplicate_status"] += 1  # same burst seen twice
                 else:
                     self._bursts += 1
+                self._last_burst = _ClosedBurst(
+                    self._bursts,
+                    tuple(self._finger_echo),
+                    tuple(self._finger_after_echo),
+                    all(b == self._bursts for b in self._finger_burst),
+                )
                 self._fingers_since_status = 0
                 self._status = s
                 self._status_time = now
@@ -1087,6 +1116,7 @@ class CanBackend(Backend):
             self._adopt_heartbeat(self._ctrl_heartbeat)
             # feedback from before the reboot must not count
             self._finger_echo = [-1] * N_FINGERS
+            self._last_burst = None
             self._just_reset = False
 
     def _await_heartbeat_after(self, seen: int, what: str) -> None:
