@@ -212,18 +212,26 @@ def _check_base(series: TaskSeries, base: TaskSeries, differs_at: Any) -> None:
     ):
         if mine != theirs:
             raise ValueError(f"base: its {name} {theirs!r} is not this trial's {mine!r}")
-    for j, (a, b) in enumerate(zip(series.options, base.options, strict=True)):
+    mismatch = _options_mismatch(series.options, base.options, at)
+    if mismatch is not None:
+        raise ValueError(f"base: {mismatch}")
+
+
+def _options_mismatch(options: OptionSet, base: OptionSet, at: int) -> str | None:
+    """Why a trial over ``options`` cannot take tasks from one over ``base`` that differs at
+    position ``at`` only (None: it can)."""
+    for j, (a, b) in enumerate(zip(options, base, strict=True)):
         if j != at and a is not b:
-            raise ValueError(f"base: its option {j} ({b.skill}) is not this trial's option")
-    a, b = series.options[at], base.options[at]
-    if not starts_alike(a, b):
-        raise ValueError(f"base: its {b.skill} starts in other states than this trial's")
-    for options, option in ((series.options, a), (base.options, b)):
-        if any(o.policy is option.policy for j, o in enumerate(options) if j != at):
-            raise ValueError(
-                f"base: the policy of {option.skill} is also another option's; give each "
-                "option its own policy (each has its own tie-break generator)"
+            return f"its option {j} ({b.skill}) is not this trial's option"
+    if not starts_alike(options[at], base[at]):
+        return f"its {base[at].skill} starts in other states than this trial's"
+    for opts in (options, base):
+        if any(o.policy is opts[at].policy for j, o in enumerate(opts) if j != at):
+            return (
+                f"the policy of {opts[at].skill} is also another option's; give each option "
+                "its own policy (each has its own tie-break generator)"
             )
+    return None
 
 
 def trial_in_context(
@@ -460,7 +468,7 @@ def qualify_options(
             if learned[i].source == "hand_coded":
                 continue
             candidate = [learned[i] if j == i else o for j, o in enumerate(chosen)]
-            shares = starts_alike(learned[i], chosen[i])
+            shares = _options_mismatch(OptionSet(candidate), OptionSet(chosen), i) is None
             run = trials(candidate, base, i) if shares else trials(candidate)
             report.append(_judge(skill, run, base, sizes, min_runs))
             if report[-1].kept_learned:  # its trials become the next skill's base
