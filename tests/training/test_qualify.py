@@ -332,6 +332,24 @@ def test_a_base_must_differ_at_one_option_that_starts_alike() -> None:
         )
 
 
+def test_qualification_runs_every_task_of_options_that_share_a_policy(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import dataclasses
+
+    import dexgrip.training.qualify as qualify
+
+    _, candidate, k = _untrained_twist()
+    twice = list(candidate)  # the same untrained agent as both twists
+    twice[k + 1] = dataclasses.replace(twice[k + 1], policy=candidate[k].policy, source="agent")
+    # every option kept: rotate_left is then tried beside the kept rotate_right's agent
+    monkeypatch.setattr(qualify, "_verdict", lambda *args: (True, "kept"))
+    chosen, report = qualify_options(OptionSet(twice), episodes=2, confirm_episodes=0, seed=5)
+    assert [r.skill for r in report] == ["rotate_right", "rotate_left"]
+    assert chosen[k].policy is chosen[k + 1].policy
+    assert all(r.stages[0].tasks == 2 for r in report)
+
+
 def test_a_chain_of_bases_gives_the_trials_run_alone() -> None:
     """A kept option's trial becomes the next one's base (as in qualify_options)."""
     import dataclasses
