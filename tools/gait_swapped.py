@@ -16,34 +16,29 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-import gymnasium as gym
-
-from dexgrip.agents import load_agent
+from dexgrip.cli._common import CliError
+from dexgrip.cli.evaluate import load_policy
 from dexgrip.constants import SKILLS
 from dexgrip.hierarchy import OptionSet, hand_coded_option
 from dexgrip.training.hierarchical import orient_env_kwargs
 from dexgrip.training.pipeline import load_run_config
-from dexgrip.training.qualify import p_greater, p_more_drops
+from dexgrip.training.qualify import compare
 from dexgrip.training.tasks import TaskResults, TaskSeries, run_series, task_pool
 
 
 def series_of(run: Path, skill: str, nominal: bool, seed: int) -> dict[str, TaskSeries]:
     """The run's agent over its options and over them with ``skill``'s gait, as series."""
+    try:
+        options, agent, orient, _, _ = load_policy(run, None, None)
+    except CliError as exc:
+        raise SystemExit(f"gait_swapped.py: {exc}") from None
     cfg = load_run_config(run)
-    options = OptionSet.load(run / "options")
     options = options.with_termination(**cfg.option) if cfg.option else options
-    env = gym.make("dexgrip/Orient-v0", options=options)
-    agent = load_agent(
-        run / "orient_agent.npz",
-        observation_space=env.observation_space,
-        action_space=env.action_space,
-    )
-    env.close()
     k = SKILLS.index(skill)
     swapped = [
         hand_coded_option(skill, **cfg.option) if j == k else o for j, o in enumerate(options)
     ]
-    world = orient_env_kwargs(cfg.orient)
+    world = orient_env_kwargs(orient)
     if not nominal:
         world = {**world, **cfg.randomized_world()}
     return {
@@ -52,29 +47,27 @@ def series_of(run: Path, skill: str, nominal: bool, seed: int) -> dict[str, Task
     }
 
 
-def report(results: dict[str, TaskResults], skill: str) -> None:
-    k = SKILLS.index(skill)
+def report(results: dict[str, TaskResults], skill: str, world: str) -> None:
+    """Each series' summary, then qualification's comparison of the two (:func:`compare`)."""
     for name, r in results.items():
         s = r.episodes.summary()
         print(
             f"{name:5s} true success {s['true_success_rate']:.1%}, drops {s['drop_rate']:.3f} "
-            f"per attempt, low-level median {s['median_low_level_actions']:g}; {skill}: "
-            f"{int(r.drops[:, k].sum())} drops in {int(r.runs[:, k].sum())} runs"
+            f"per attempt, low-level median {s['median_low_level_actions']:g}"
         )
     a, b = results["run"], results["gait"]
-    p = p_more_drops(
-        int(a.drops[:, k].sum()), int(a.runs[:, k].sum()),
-        int(b.drops[:, k].sum()), int(b.runs[:, k].sum()),
-    )  # fmt: skip
+    c = compare(a, b, skill, world)
+    print(
+        f"{skill}: {c.learned_drops} drops in {c.learned_runs} runs, the gait {c.hand_drops} in "
+        f"{c.hand_runs}; p that the run's drops more per run: {c.p_more_drops:.3f}"
+    )
     diff = a.episodes.low_level_actions - b.episodes.low_level_actions
-    fewer, more = int((diff < 0).sum()), int((diff > 0).sum())
     only_run = int((a.episodes.success & ~b.episodes.success).sum())
     only_gait = int((b.episodes.success & ~a.episodes.success).sum())
-    print(f"p that the run's {skill} drops more per run: {p:.3f}")
     print(
-        f"paired low-level actions: {fewer} tasks fewer, {more} more (p fewer "
-        f"{p_greater(fewer, more):.3f}, p more {p_greater(more, fewer):.3f}); solved by one "
-        f"only: the run {only_run}, the gait {only_gait}"
+        f"paired low-level actions: {int((diff < 0).sum())} tasks fewer, "
+        f"{int((diff > 0).sum())} more (p fewer {c.p_fewer_actions:.3f}, p more "
+        f"{c.p_more_actions:.3f}); solved by one only: the run {only_run}, the gait {only_gait}"
     )
 
 
@@ -89,15 +82,13 @@ def main() -> None:
     args = p.parse_args()
     if args.episodes < 1 or args.workers < 1 or args.seed < 0:
         p.error("--episodes and --workers must be >= 1, --seed >= 0")
-    if not (args.run / "orient_agent.npz").is_file():
-        p.error(f"{args.run}: no orient_agent.npz; give a finished run folder")
     series = series_of(args.run, args.skill, args.nominal, args.seed)
     with task_pool(args.workers) as pool:
         results = {
             name: run_series(s, 0, args.episodes, pool=pool, workers=args.workers)
             for name, s in series.items()
         }
-    report(results, args.skill)
+    report(results, args.skill, "nominal" if args.nominal else "randomized")
 
 
 if __name__ == "__main__":

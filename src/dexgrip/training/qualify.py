@@ -178,10 +178,10 @@ class TrialRun:
             return run_series(self.series, first, count, pool=pool, workers=workers)
         base = self.base.extend(tasks).take(range(first, tasks))
         ran = base.runs[:, self.differs_at] > 0
-        own = run_listed(self.series, first + np.flatnonzero(ran), pool=pool, workers=workers)
-        both = TaskResults.joined([own, base.take(np.flatnonzero(~ran))])
-        order = np.argsort(np.concatenate([np.flatnonzero(ran), np.flatnonzero(~ran)]))
-        return both.take(order)
+        run_here, taken = np.flatnonzero(ran), np.flatnonzero(~ran)
+        own = run_listed(self.series, first + run_here, pool=pool, workers=workers)
+        both = TaskResults.joined([own, base.take(taken)])
+        return both.take(np.argsort(np.concatenate([run_here, taken])))
 
     def trial(self) -> Trial:
         """Every task run so far, with every option's charges."""
