@@ -284,6 +284,35 @@ def test_crash_during_evaluation_resumes_to_the_same_result(
         ).read_text()
 
 
+def test_the_freezing_is_timed_once_and_kept_by_a_resumed_run(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from dexgrip.training import pipeline
+
+    real = pipeline.freeze_options
+
+    def slow_freeze(folder: object, cfg: object) -> object:
+        time.sleep(0.3)  # a qualification's worth of waiting, as the timer sees it
+        return real(folder, cfg)
+
+    monkeypatch.setattr(pipeline, "freeze_options", slow_freeze)
+    cfg = resolve(
+        {
+            "run": {"skills": "hand-coded", "checkpoint_every": 1},
+            "orient": {"episodes": 2, "eval_episodes": 2},
+        }
+    )
+    out = tmp_path / "b"
+    _crash_after_checkpoint(1, out, cfg, monkeypatch)
+    stored = json.loads((out / "timing.json").read_text())["freeze_phase_seconds"]
+    assert 0.3 <= stored < 30
+    again = run_pipeline(out, resume=True, quiet=True, plots=False)
+    timing = again["timing"]
+    assert timing["freeze_seconds"] == stored  # the resumed segment found the options frozen
+    phases = ("skills_wall", "freeze", "orient_train", "check", "evaluate", "randomized_evaluate")
+    assert again["wall_seconds"] >= sum(timing[f"{k}_seconds"] for k in phases)
+
+
 def test_crash_during_training_resumes_with_the_same_greedy_checks(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:

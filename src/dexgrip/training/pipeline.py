@@ -276,6 +276,20 @@ def _save_high_level_agent(folder: RunFolder, high_level: HighLevelResult) -> An
     )
 
 
+def _freeze_timed(folder: RunFolder, cfg: PipelineConfig) -> OptionSet:
+    """:func:`freeze_options`; the wall seconds it took to write them (qualification
+    included) go to ``timing.json`` as ``freeze_phase_seconds``, once."""
+    path = folder.path / "timing.json"
+    timing = read_json(path) if path.is_file() else {}
+    fresh = not (folder.options_dir / "manifest.json").is_file()
+    t0 = time.perf_counter()
+    options = freeze_options(folder, cfg)
+    if fresh:
+        timing["freeze_phase_seconds"] = time.perf_counter() - t0
+        atomic_write_json(path, timing)
+    return options
+
+
 def _run_phases(
     folder: RunFolder, cfg: PipelineConfig, spent: float, t_start: float, *, quiet: bool
 ) -> dict[str, Any]:
@@ -283,16 +297,16 @@ def _run_phases(
     skill_records: dict[str, dict[str, Any]] = {}
     if cfg.skills == "learned":
         skill_records = train_skills_into(folder, cfg, quiet=quiet)
-    options = freeze_options(folder, cfg)
+    options = _freeze_timed(folder, cfg)
     with task_pool(cfg.workers) as pool:  # the evaluations' tasks
         high_level = train_high_level(folder, cfg, options, quiet=quiet, pool=pool)
         saved = _save_high_level_agent(folder, high_level)
         randomized = evaluate_randomized(folder, cfg, options, saved, quiet=quiet, pool=pool)
     write_curves(folder, high_level, skill_records)
-    phase_timing = read_json(folder.path / "timing.json") if skill_records else {}
-    skills_seconds = float(phase_timing.get("skills_phase_seconds", 0.0))
+    timing_path = folder.path / "timing.json"
+    phase_timing = read_json(timing_path) if timing_path.is_file() else {}
     summary = build_summary(
-        cfg, options, high_level, skill_records, randomized, skills_seconds, wall_seconds=0.0
+        cfg, options, high_level, skill_records, randomized, phase_timing, wall_seconds=0.0
     )  # the run's wall time, known only now that the phase timers are in the summary:
     # a killed segment's time counts up to its last checkpoint (the phase timers are saved)
     wall = max(spent + time.perf_counter() - t_start, phase_seconds(summary["timing"]))

@@ -85,17 +85,19 @@ def _skill_summary(records: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
 
 
 def _timing(
-    skills_seconds: float,
+    phase_timing: Mapping[str, Any],
     skill_records: Mapping[str, Any],
     train: OrientEpisodes,
     timing: Mapping[str, float],
     randomized_seconds: float,
 ) -> dict[str, Any]:
-    """``summary.json``'s ``timing``: wall seconds per phase, low-level actions, gripper s."""
+    """``summary.json``'s ``timing``: wall seconds per phase, low-level actions, gripper s.
+    ``phase_timing``: the run folder's ``timing.json`` (the skills' and the freezing's)."""
     skills_steps = sum(int(r["env_steps"]) for r in skill_records.values())
     orient_steps = int(train.low_level_actions.sum())
     return {
-        "skills_wall_seconds": skills_seconds,
+        "skills_wall_seconds": float(phase_timing.get("skills_phase_seconds", 0.0)),
+        "freeze_seconds": float(phase_timing.get("freeze_phase_seconds", 0.0)),
         "skills_train_seconds": {s: r["wall_seconds"] for s, r in skill_records.items()},
         "orient_train_seconds": timing["orient_train_seconds"],
         "check_seconds": timing["check_seconds"],
@@ -112,7 +114,8 @@ def _timing(
 def phase_seconds(timing: Mapping[str, Any]) -> float:
     """The wall seconds of the phases in a summary's ``timing``, added up."""
     keys = ("skills_wall_seconds", "orient_train_seconds", "check_seconds", "evaluate_seconds")
-    return sum(float(timing[k]) for k in keys) + float(timing["randomized_evaluate_seconds"])
+    phases = sum(float(timing[k]) for k in keys) + float(timing["randomized_evaluate_seconds"])
+    return phases + float(timing.get("freeze_seconds", 0.0))
 
 
 def build_summary(
@@ -121,11 +124,12 @@ def build_summary(
     high_level: HighLevelResult,
     skill_records: Mapping[str, Any],
     randomized: tuple[dict[str, Any] | None, float],
-    skills_seconds: float,
+    phase_timing: Mapping[str, Any],
     wall_seconds: float,
 ) -> dict[str, Any]:
     """``summary.json``: the greedy evaluation's headline numbers, how fast the high level
-    learned, the skills' metrics and the timing (``wall_seconds``: the whole run's)."""
+    learned, the skills' metrics and the timing (``wall_seconds``: the whole run's;
+    ``phase_timing``: the folder's ``timing.json``)."""
     agent, train, evaluation, checks, timing = high_level
     ev = evaluation.summary()
     return {
@@ -147,7 +151,7 @@ def build_summary(
         "options": {o.skill: o.source for o in options},
         "mirror_symmetry": bool(getattr(agent, "symmetries", ())),  # orient.symmetry applied
         "skills": _skill_summary(skill_records),
-        "timing": _timing(skills_seconds, skill_records, train, timing, randomized[1]),
+        "timing": _timing(phase_timing, skill_records, train, timing, randomized[1]),
         "seed": cfg.seed,
     }
 
