@@ -18,6 +18,7 @@ from dexgrip.constants import SKILLS
 from dexgrip.training.config import resolve
 from dexgrip.training.pipeline import load_run_config, run_pipeline
 from dexgrip.training.run_folder import RunFolderError
+from dexgrip.training.summary import phase_seconds
 
 pytestmark = pytest.mark.timeout(120)
 
@@ -130,6 +131,9 @@ def test_learned_skills_are_checkpointed_per_skill(tmp_path: Path) -> None:
     summary = run_pipeline(a, cfg, quiet=True, plots=False)
     assert set(summary["skills"]) == set(SKILLS)
     assert summary["timing"]["skills_env_steps"] > 0
+    phases = json.loads((a / "timing.json").read_text())
+    assert phases.keys() == {"skills_phase_seconds", "freeze_phase_seconds"}
+    assert summary["timing"]["skills_wall_seconds"] == phases["skills_phase_seconds"] > 0
     for name in ("config.toml", "config.json", "summary.json", "options/manifest.json"):
         assert (a / name).is_file(), name
     assert load_run_config(a) == cfg
@@ -306,11 +310,16 @@ def test_the_freezing_is_timed_once_and_kept_by_a_resumed_run(
     _crash_after_checkpoint(1, out, cfg, monkeypatch)
     stored = json.loads((out / "timing.json").read_text())["freeze_phase_seconds"]
     assert 0.3 <= stored < 30
+    monkeypatch.setattr(pipeline, "freeze_options", real)
     again = run_pipeline(out, resume=True, quiet=True, plots=False)
     timing = again["timing"]
     assert timing["freeze_seconds"] == stored  # the resumed segment found the options frozen
     phases = ("skills_wall", "freeze", "orient_train", "check", "evaluate", "randomized_evaluate")
     assert again["wall_seconds"] >= sum(timing[f"{k}_seconds"] for k in phases)
+    assert phase_seconds(timing) == pytest.approx(sum(timing[f"{k}_seconds"] for k in phases))
+    assert phase_seconds({**timing, "freeze_seconds": None}) == pytest.approx(
+        phase_seconds(timing) - stored
+    )  # options frozen by a version that did not time it
 
 
 def test_crash_during_training_resumes_with_the_same_greedy_checks(

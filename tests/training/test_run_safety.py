@@ -173,12 +173,18 @@ def test_a_refused_resume_leaves_run_json_and_everything_else_as_it_was(tmp_path
     assert json.loads((run / "run.json").read_text())["status"] == "done"
     state = run / "checkpoint" / "state.json"
     good = state.read_text()
+    timing = run / "timing.json"
+    good_timing = timing.read_text()
     for broken, match in (
+        ("timing", "timing.json: not a record of phase -> seconds"),
         ("checkpoint", "checkpoint lacks 'agent_file'"),
         ("agent", "truncated or corrupt agent file"),
         ("manifest", "not a dexgrip manifest"),
     ):
-        if broken == "checkpoint":
+        timing.write_text(good_timing)
+        if broken == "timing":
+            timing.write_text(json.dumps({"freeze_phase_seconds": "soon"}))
+        elif broken == "checkpoint":
             state.write_text(json.dumps({"format": "dexgrip.checkpoint", "format_version": 1}))
         elif broken == "agent":
             state.write_text(good)

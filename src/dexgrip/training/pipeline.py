@@ -28,6 +28,7 @@ and the number of worker processes.
 from __future__ import annotations
 
 import logging
+import math
 import os
 import time
 from collections.abc import Callable
@@ -93,6 +94,7 @@ __all__ = [
     "freeze_options",
     "learned_option",
     "load_run_config",
+    "read_phase_timing",
     "run_pipeline",
     "screen_skill",
     "summary_table",
@@ -117,6 +119,22 @@ def _finished_skill(folder: RunFolder, skill: str) -> dict[str, Any] | None:
     return read_json(meta, f"metrics of skill {skill}")
 
 
+def read_phase_timing(folder: RunFolder) -> dict[str, float]:
+    """The folder's ``timing.json`` (phase -> wall seconds; ``{}`` before it exists), or
+    :class:`RunFolderError` naming it when it is not such a record."""
+    path = folder.path / "timing.json"
+    if not path.is_file():
+        return {}
+    timing = read_json(path, "timing")
+    if not isinstance(timing, dict) or not all(_seconds(v) for v in timing.values()):
+        raise RunFolderError(f"{path}: not a record of phase -> seconds >= 0; delete it")
+    return timing
+
+
+def _seconds(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and 0 <= value < math.inf
+
+
 def train_skills_into(
     folder: RunFolder, cfg: PipelineConfig, *, quiet: bool = False
 ) -> dict[str, dict[str, Any]]:
@@ -125,7 +143,7 @@ def train_skills_into(
     records = {s: r for s in SKILLS if (r := _finished_skill(folder, s)) is not None}
     todo = [s for s in SKILLS if s not in records]
     timing_path = folder.path / "timing.json"
-    timing = read_json(timing_path) if timing_path.is_file() else {}
+    timing = read_phase_timing(folder)
     spent = float(timing.get("skills_phase_seconds", 0.0))
     t0 = time.perf_counter()
     queue = None if quiet or not todo else new_progress_queue()
@@ -242,9 +260,7 @@ def check_resumable(folder: RunFolder, cfg: PipelineConfig) -> None:
     if cfg.skills == "learned":
         for s in SKILLS:
             _finished_skill(folder, s)
-        timing = folder.path / "timing.json"
-        if timing.is_file() and not isinstance(read_json(timing, "timing"), dict):
-            raise RunFolderError(f"{timing}: not a timing record; delete it")
+    read_phase_timing(folder)
     if (folder.options_dir / "manifest.json").is_file():
         try:
             OptionSet.load(folder.options_dir)
@@ -280,7 +296,7 @@ def _freeze_timed(folder: RunFolder, cfg: PipelineConfig) -> OptionSet:
     """:func:`freeze_options`; the wall seconds it took to write them (qualification
     included) go to ``timing.json`` as ``freeze_phase_seconds``, once."""
     path = folder.path / "timing.json"
-    timing = read_json(path) if path.is_file() else {}
+    timing = read_phase_timing(folder)
     fresh = not (folder.options_dir / "manifest.json").is_file()
     t0 = time.perf_counter()
     options = freeze_options(folder, cfg)
@@ -303,8 +319,7 @@ def _run_phases(
         saved = _save_high_level_agent(folder, high_level)
         randomized = evaluate_randomized(folder, cfg, options, saved, quiet=quiet, pool=pool)
     write_curves(folder, high_level, skill_records)
-    timing_path = folder.path / "timing.json"
-    phase_timing = read_json(timing_path) if timing_path.is_file() else {}
+    phase_timing = read_phase_timing(folder)
     summary = build_summary(
         cfg, options, high_level, skill_records, randomized, phase_timing, wall_seconds=0.0
     )  # the run's wall time, known only now that the phase timers are in the summary:

@@ -92,12 +92,13 @@ def _timing(
     randomized_seconds: float,
 ) -> dict[str, Any]:
     """``summary.json``'s ``timing``: wall seconds per phase, low-level actions, gripper s.
-    ``phase_timing``: the run folder's ``timing.json`` (the skills' and the freezing's)."""
+    ``phase_timing``: the run folder's ``timing.json`` (the skills' and the freezing's;
+    ``freeze_seconds`` is None where options frozen by an earlier version were found)."""
     skills_steps = sum(int(r["env_steps"]) for r in skill_records.values())
     orient_steps = int(train.low_level_actions.sum())
     return {
         "skills_wall_seconds": float(phase_timing.get("skills_phase_seconds", 0.0)),
-        "freeze_seconds": float(phase_timing.get("freeze_phase_seconds", 0.0)),
+        "freeze_seconds": phase_timing.get("freeze_phase_seconds"),  # None: not timed
         "skills_train_seconds": {s: r["wall_seconds"] for s, r in skill_records.items()},
         "orient_train_seconds": timing["orient_train_seconds"],
         "check_seconds": timing["check_seconds"],
@@ -115,7 +116,7 @@ def phase_seconds(timing: Mapping[str, Any]) -> float:
     """The wall seconds of the phases in a summary's ``timing``, added up."""
     keys = ("skills_wall_seconds", "orient_train_seconds", "check_seconds", "evaluate_seconds")
     phases = sum(float(timing[k]) for k in keys) + float(timing["randomized_evaluate_seconds"])
-    return phases + float(timing.get("freeze_seconds", 0.0))
+    return phases + float(timing.get("freeze_seconds") or 0.0)
 
 
 def build_summary(
