@@ -122,7 +122,7 @@ def _finished_skill(folder: RunFolder, skill: str) -> dict[str, Any] | None:
 def read_phase_timing(folder: RunFolder) -> dict[str, float]:
     """The folder's ``timing.json`` (phase -> wall seconds; ``{}`` before it exists), or
     :class:`RunFolderError` naming it when it is not such a record."""
-    path = folder.path / "timing.json"
+    path = folder.timing_path
     if not path.is_file():
         return {}
     timing = read_json(path, "timing")
@@ -142,7 +142,6 @@ def train_skills_into(
     folder.skills_dir.mkdir(parents=True, exist_ok=True)
     records = {s: r for s in SKILLS if (r := _finished_skill(folder, s)) is not None}
     todo = [s for s in SKILLS if s not in records]
-    timing_path = folder.path / "timing.json"
     timing = read_phase_timing(folder)
     spent = float(timing.get("skills_phase_seconds", 0.0))
     t0 = time.perf_counter()
@@ -155,7 +154,7 @@ def train_skills_into(
         records[rec["skill"]] = rec
         bars.finished(rec)
         timing["skills_phase_seconds"] = spent + time.perf_counter() - t0
-        atomic_write_json(timing_path, timing)
+        atomic_write_json(folder.timing_path, timing)
 
     with bars:
         run_skill_jobs(
@@ -295,14 +294,13 @@ def _save_high_level_agent(folder: RunFolder, high_level: HighLevelResult) -> An
 def _freeze_timed(folder: RunFolder, cfg: PipelineConfig) -> OptionSet:
     """:func:`freeze_options`; the wall seconds it took to write them (qualification
     included) go to ``timing.json`` as ``freeze_phase_seconds``, once."""
-    path = folder.path / "timing.json"
     timing = read_phase_timing(folder)
     fresh = not (folder.options_dir / "manifest.json").is_file()
     t0 = time.perf_counter()
     options = freeze_options(folder, cfg)
     if fresh:
         timing["freeze_phase_seconds"] = time.perf_counter() - t0
-        atomic_write_json(path, timing)
+        atomic_write_json(folder.timing_path, timing)
     return options
 
 

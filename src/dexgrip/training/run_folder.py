@@ -187,6 +187,11 @@ class RunFolder:
     def agent_path(self) -> Path:
         return self.path / "orient_agent.npz"
 
+    @property
+    def timing_path(self) -> Path:
+        """``timing.json``: wall seconds of the phases that are not checkpointed."""
+        return self.path / "timing.json"
+
     # lifecycle
     def prepare(self, *, resume: bool = False, force: bool = False) -> None:
         """Create the folder; refuse a non-empty one unless ``resume`` or ``force``.
