@@ -240,7 +240,10 @@ def test_sweep_resume_runs_only_unfinished_trials(
 def test_reproduce_timing_and_fig7(run_dir: Path, tmp_path: Path) -> None:
     out = tmp_path / "timing"
     assert main(["reproduce", "timing", "--run", str(run_dir), "--out", str(out)]) == 0
-    assert "high level" in (out / "timing.md").read_text()
+    text = (out / "timing.md").read_text()
+    speed = json.loads((run_dir / "summary.json").read_text())["timing"]["physics_steps_per_second"]
+    assert "high level" in text and f"ran {speed['start']:.0f} `mj_step` calls/s before" in text
+    assert json.loads((out / "timing.json").read_text())["physics_steps_per_second"] == speed
     f7 = tmp_path / "fig7"
     argv = ["reproduce", "fig7", "--quick", "--episodes", "2", "--seeds", "0", "--workers", "1"]
     assert main([*argv, "--out", str(f7), "--quiet"]) == 0

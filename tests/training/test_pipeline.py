@@ -47,9 +47,13 @@ def _env() -> dict[str, str]:
 
 
 def _comparable(summary: dict) -> dict:
-    """The summary without wall-clock times."""
+    """The summary without wall-clock times and the machine's speed."""
     out = {k: v for k, v in summary.items() if k not in ("wall_seconds", "timing", "skills")}
-    out["timing_steps"] = {k: v for k, v in summary["timing"].items() if "seconds" not in k}
+    out["timing_steps"] = {
+        k: v
+        for k, v in summary["timing"].items()
+        if "seconds" not in k and k != "physics_steps_per_second"
+    }
     out["skills"] = {
         s: {k: v for k, v in m.items() if "seconds" not in k} for s, m in summary["skills"].items()
     }
@@ -134,6 +138,8 @@ def test_learned_skills_are_checkpointed_per_skill(tmp_path: Path) -> None:
     phases = json.loads((a / "timing.json").read_text())
     assert phases.keys() == {"skills_phase_seconds", "freeze_phase_seconds"}
     assert summary["timing"]["skills_wall_seconds"] == phases["skills_phase_seconds"] > 0
+    speed = summary["timing"]["physics_steps_per_second"]
+    assert speed.keys() == {"start", "end"} and all(v > 1000 for v in speed.values())
     for name in ("config.toml", "config.json", "summary.json", "options/manifest.json"):
         assert (a / name).is_file(), name
     assert load_run_config(a) == cfg

@@ -8,7 +8,8 @@ than the paper's own simulation, so this is a lower bound).
 
 ``dexgrip reproduce timing [--run RUN]`` reads a run folder's ``summary.json`` (or runs the
 main job first, ``--quick`` for a short one) and writes ``timing.csv``, ``timing.md`` and
-``timing.json``.
+``timing.json``; the last two also give the machine's speed that the run measured
+(:mod:`dexgrip.training.machine_speed`), where it did.
 """
 
 from __future__ import annotations
@@ -62,7 +63,7 @@ def timing_rows(summary: dict[str, Any]) -> list[list[Any]]:
     return rows
 
 
-def _markdown(rows: list[list[Any]], source: str) -> str:
+def _markdown(rows: list[list[Any]], source: str, speed: dict[str, float] | None) -> str:
     lines = [
         f"Learning time (from `{source}`); gripper time = low-level actions x 0.2 s.",
         "",
@@ -72,6 +73,12 @@ def _markdown(rows: list[list[Any]], source: str) -> str:
     for part, wall, steps, grip, paper in rows:
         p = f"{paper:g} h" if paper != "" else ""
         lines.append(f"| {part} | {wall:.0f} s | {steps} | {grip / 3600:.2f} h | {p} |")
+    if speed:  # older runs did not probe the machine
+        lines += [
+            "",
+            f"The machine ran {speed['start']:.0f} `mj_step` calls/s before the run and "
+            f"{speed['end']:.0f} after it (`dexgrip.training.machine_speed`).",
+        ]
     return "\n".join(lines) + "\n"
 
 
@@ -103,10 +110,15 @@ def run_timing(
         out.mkdir(parents=True, exist_ok=True)
     summary = read_json(Path(run) / "summary.json", "run summary")
     rows = timing_rows(summary)
+    speed = summary["timing"].get("physics_steps_per_second")
     csv_path = atomic_write_csv(out / "timing.csv", COLUMNS, rows)
-    md_path = atomic_write_text(out / "timing.md", _markdown(rows, str(run)))
+    md_path = atomic_write_text(out / "timing.md", _markdown(rows, str(run), speed))
     json_path = atomic_write_json(
         out / "timing.json",
-        {"run": str(run), "rows": [dict(zip(COLUMNS, r, strict=True)) for r in rows]},
+        {
+            "run": str(run),
+            "rows": [dict(zip(COLUMNS, r, strict=True)) for r in rows],
+            "physics_steps_per_second": speed,
+        },
     )
     return {"csv": csv_path, "md": md_path, "json": json_path}

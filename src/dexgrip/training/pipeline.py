@@ -54,6 +54,7 @@ from dexgrip.training.high_level import (
     evaluate_randomized,
     train_high_level,
 )
+from dexgrip.training.machine_speed import physics_speed
 from dexgrip.training.preflight import check_options, check_skills_freezable, freezable_config
 from dexgrip.training.run_config import changed_defaults, load_run_config, write_run_config
 from dexgrip.training.run_folder import (
@@ -308,6 +309,7 @@ def _run_phases(
     folder: RunFolder, cfg: PipelineConfig, spent: float, t_start: float, *, quiet: bool
 ) -> dict[str, Any]:
     """The phases of :func:`run_pipeline` in a checked, locked folder; returns the summary."""
+    speed_at_start = physics_speed()
     skill_records: dict[str, dict[str, Any]] = {}
     if cfg.skills == "learned":
         skill_records = train_skills_into(folder, cfg, quiet=quiet)
@@ -322,6 +324,10 @@ def _run_phases(
         cfg, options, high_level, skill_records, randomized, phase_timing, wall_seconds=0.0
     )  # the run's wall time, known only now that the phase timers are in the summary:
     # a killed segment's time counts up to its last checkpoint (the phase timers are saved)
+    summary["timing"]["physics_steps_per_second"] = {
+        "start": speed_at_start,
+        "end": physics_speed(),
+    }
     wall = max(spent + time.perf_counter() - t_start, phase_seconds(summary["timing"]))
     return {**summary, "wall_seconds": wall}
 
