@@ -7,6 +7,11 @@ state, the states at resets, the controls, the substeps) is replayed with bare `
 calls, so that the machine's load hits both sides alike. Efficiency = raw replay time / env
 time (1.0 = the env adds nothing to the physics). Low-level actions per wall-clock second are
 compared with the real gripper's ~2 actions/s (the paper: 60 actions in ~30 s).
+
+The floor is the same measurement of the env with its step cut down to what any env over
+this backend does: apply the action (levels, checked targets) and step the physics, with no
+reading, reward, observation or info; its episodes end after as many actions as the full
+env's did, so it resets as often. Runs of the two alternate.
 """
 
 from __future__ import annotations
@@ -64,8 +69,9 @@ def raw_replay(backend: MujocoBackend, trace: list, start_state: np.ndarray) -> 
 
 def env_and_raw(
     env: gym.Env, n_steps: int, chunk: int, rng: np.random.Generator
-) -> tuple[float, float]:
-    """Env time and raw replay time of ``n_steps`` random actions, in alternating chunks.
+) -> tuple[float, float, list[int]]:
+    """Env time, raw replay time and the episodes' lengths (actions) of ``n_steps`` random
+    actions, in alternating chunks.
 
     Each chunk of env steps is replayed raw at once, from the state it started in, so that a
     change in the machine's load hits both alike; the env then goes on where it was.
@@ -73,6 +79,7 @@ def env_and_raw(
     backend = env.unwrapped.backend
     env.reset(seed=int(rng.integers(1 << 30)))
     t_env = t_raw = 0.0
+    lengths, length = [], 0
     for first in range(0, n_steps, chunk):
         actions = rng.integers(0, 49, size=min(chunk, n_steps - first))
         start_state = full_state(backend)
@@ -84,7 +91,46 @@ def env_and_raw(
             backend.model, backend.data, end_state, mujoco.mjtState.mjSTATE_INTEGRATION
         )
         mujoco.mj_forward(backend.model, backend.data)
-    return t_env, t_raw
+        for entry in trace:
+            if entry[0] == "step":
+                length += 1
+            else:
+                lengths.append(length)
+                length = 0
+    return t_env, t_raw, lengths
+
+
+class FloorStep:
+    """A step that applies the action and steps the physics, nothing else; episode ``k``
+    ends after ``lengths[k]`` actions."""
+
+    def __init__(self, env: gym.Env, lengths: list[int]) -> None:
+        self.skill_env = env.unwrapped
+        self.lengths = iter(lengths)
+        self.left = next(self.lengths, -1)
+        self.observation = np.zeros(12, dtype=np.int64)
+
+    def __call__(self, action: int) -> tuple[np.ndarray, float, bool, bool, dict]:
+        env = self.skill_env
+        env._apply(int(action))
+        mujoco.mj_step(env.backend.model, env.backend.data, nstep=env.backend.substeps)
+        self.left -= 1
+        done = self.left == 0
+        if done:
+            self.left = next(self.lengths, -1)
+        return self.observation.copy(), 0.0, done, False, {}
+
+
+def floor_efficiency(
+    env: gym.Env, n_steps: int, chunk: int, lengths: list[int], seed: int
+) -> float:
+    """Raw replay time over env time with :class:`FloorStep` as the env's step."""
+    env.unwrapped.step = FloorStep(env, lengths)
+    try:
+        t_env, t_raw, _ = env_and_raw(env, n_steps, chunk, np.random.default_rng(seed))
+    finally:
+        del env.unwrapped.step  # the class's step again
+    return t_raw / t_env
 
 
 def main() -> None:
@@ -99,17 +145,19 @@ def main() -> None:
     env = gym.make("dexgrip/Skill-v0", skill=args.skill)
     substeps = env.unwrapped.backend.substeps
     rng = np.random.default_rng(0)
-    ratios, env_rates, raw_rates = [], [], []
-    for _ in range(args.repeats):
-        t_env, t_raw = env_and_raw(env, args.steps, args.chunk, rng)
+    ratios, floors, env_rates, raw_rates = [], [], [], []
+    for repeat in range(args.repeats):
+        t_env, t_raw, lengths = env_and_raw(env, args.steps, args.chunk, rng)
         ratios.append(t_raw / t_env)
         env_rates.append(args.steps / t_env)
         raw_rates.append(args.steps * substeps / t_raw)
+        floors.append(floor_efficiency(env, args.steps, args.chunk, lengths, seed=repeat))
     raw, steps = statistics.median(raw_rates), statistics.median(env_rates)
     print(f"skill {args.skill}, {substeps} substeps/action, medians of {args.repeats} runs")
     print(f"raw mj_step/s           {raw:10.0f}  ({raw / substeps:.0f} action-equivalents/s)")
     print(f"env steps/s             {steps:10.1f}")
     print(f"efficiency              {statistics.median(ratios):10.3f}  (target >= 0.95)")
+    print(f"floor                   {statistics.median(floors):10.3f}  (action and physics only)")
     factor = steps / REAL_GRIPPER_ACTIONS_PER_S
     print(f"actions/s vs real (2/s) {factor:10.0f}x  (target >= 100x; the paper's sim: 20x)")
     env.close()
