@@ -29,8 +29,9 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         "run",
         help="the main job: train the 8 skills and the high level, evaluate, summarise",
         description="Train the eight skills (or use hand-coded gaits), freeze them, learn the "
-        "high level with SMDP Q-learning, evaluate the greedy policy on random orientations "
-        "and write a run folder (config, agents, options, curves, plots, summary.json).",
+        "high level with SMDP Dyna-Q (orient.algorithm), evaluate the greedy policy on random "
+        "orientations and write a run folder (config, agents, options, curves, plots, "
+        "summary.json).",
         epilog=RUN_EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -46,7 +47,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     o = sub.add_parser(
         "train-orient",
         help="learn the high level over an options folder or the hand-coded gaits",
-        description="High-level learning only (SMDP Q-learning over frozen options), then "
+        description="High-level learning only (SMDP Dyna-Q over frozen options), then "
         "greedy evaluation; writes a run folder like `dexgrip run`.",
         epilog="examples:\n  dexgrip train-orient --hand-coded --episodes 50\n"
         "  dexgrip train-orient --options runs/x/options --out runs/hl",

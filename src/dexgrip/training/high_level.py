@@ -1,4 +1,4 @@
-"""The high-level phase of a run: SMDP Q-learning over the frozen options, with checkpoints.
+"""The high-level phase of a run: SMDP Dyna-Q (by default) over the frozen options, checkpointed.
 
 :func:`train_high_level` trains on ``dexgrip/Orient-v0`` one episode at a time, then evaluates
 the greedy policy. Every ``checkpoint_every`` training episodes the agent file (its generator

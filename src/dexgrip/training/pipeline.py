@@ -12,8 +12,8 @@ locked run folder (:mod:`dexgrip.training.run_folder`), these phases:
    existing options folder is copied.
 2. **Freeze** them into ``options/``, after qualification of the learned ones
    (:mod:`~dexgrip.training.freezing`).
-3. **High level**: SMDP Q-learning with checkpoints and greedy checks, then the greedy
-   evaluation on ``eval_episodes`` new random orientations (tasks seeded one by one from
+3. **High level**: SMDP Dyna-Q (``orient.algorithm``) with checkpoints and greedy checks, then
+   the greedy evaluation on ``eval_episodes`` new random orientations (tasks seeded one by one from
    ``seed + EVAL_SEED_OFFSET``, run in ``workers`` processes: :mod:`~dexgrip.training.tasks`)
    and on randomised grippers (:mod:`~dexgrip.training.high_level`).
 4. **Outputs**: ``orient_agent.npz``, curves (CSV), plots (PNG) and ``summary.json``
