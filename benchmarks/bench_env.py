@@ -17,6 +17,7 @@ env's did, so it resets as often. Runs of the two alternate.
 from __future__ import annotations
 
 import argparse
+import copy
 import statistics
 import time
 
@@ -102,7 +103,11 @@ def env_and_raw(
 
 class FloorStep:
     """A step that applies the action and steps the physics, nothing else; episode ``k``
-    ends after ``lengths[k]`` actions."""
+    ends after ``lengths[k]`` actions.
+
+    Bare ``mj_step`` stands in for ``backend.advance()``, which does no more with the default
+    sensors (no IMU clock, no pushes); the env's reading is left as the reset made it.
+    """
 
     def __init__(self, env: gym.Env, lengths: list[int]) -> None:
         self.skill_env = env.unwrapped
@@ -122,14 +127,19 @@ class FloorStep:
 
 
 def floor_efficiency(
-    env: gym.Env, n_steps: int, chunk: int, lengths: list[int], seed: int
+    env: gym.Env, n_steps: int, chunk: int, lengths: list[int], rng: np.random.Generator
 ) -> float:
-    """Raw replay time over env time with :class:`FloorStep` as the env's step."""
+    """Raw replay time over env time with :class:`FloorStep` as the env's step (``rng``: a
+    copy of the full run's generator, so that the same actions and resets are played)."""
     env.unwrapped.step = FloorStep(env, lengths)
     try:
-        t_env, t_raw, _ = env_and_raw(env, n_steps, chunk, np.random.default_rng(seed))
+        t_env, t_raw, floor_lengths = env_and_raw(env, n_steps, chunk, rng)
     finally:
         del env.unwrapped.step  # the class's step again
+    if floor_lengths != lengths:
+        raise RuntimeError(
+            f"the floor reset after {floor_lengths[:5]}... actions, not {lengths[:5]}"
+        )
     return t_raw / t_env
 
 
@@ -146,12 +156,13 @@ def main() -> None:
     substeps = env.unwrapped.backend.substeps
     rng = np.random.default_rng(0)
     ratios, floors, env_rates, raw_rates = [], [], [], []
-    for repeat in range(args.repeats):
+    for _ in range(args.repeats):
+        same_rng = copy.deepcopy(rng)
         t_env, t_raw, lengths = env_and_raw(env, args.steps, args.chunk, rng)
         ratios.append(t_raw / t_env)
         env_rates.append(args.steps / t_env)
         raw_rates.append(args.steps * substeps / t_raw)
-        floors.append(floor_efficiency(env, args.steps, args.chunk, lengths, seed=repeat))
+        floors.append(floor_efficiency(env, args.steps, args.chunk, lengths, same_rng))
     raw, steps = statistics.median(raw_rates), statistics.median(env_rates)
     print(f"skill {args.skill}, {substeps} substeps/action, medians of {args.repeats} runs")
     print(f"raw mj_step/s           {raw:10.0f}  ({raw / substeps:.0f} action-equivalents/s)")

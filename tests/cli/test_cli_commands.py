@@ -244,6 +244,17 @@ def test_reproduce_timing_and_fig7(run_dir: Path, tmp_path: Path) -> None:
     speed = json.loads((run_dir / "summary.json").read_text())["timing"]["physics_steps_per_second"]
     assert "high level" in text and f"ran {speed['start']:.0f} `mj_step` calls/s before" in text
     assert json.loads((out / "timing.json").read_text())["physics_steps_per_second"] == speed
+    old = tmp_path / "old-run"  # a run by a version that did not probe the machine
+    old.mkdir()
+    summary = json.loads((run_dir / "summary.json").read_text())
+    del summary["timing"]["physics_steps_per_second"]
+    (old / "summary.json").write_text(json.dumps(summary))
+    assert main(["reproduce", "timing", "--run", str(old), "--out", str(tmp_path / "t2")]) == 0
+    assert "mj_step" not in (tmp_path / "t2" / "timing.md").read_text()
+    assert (
+        json.loads((tmp_path / "t2" / "timing.json").read_text())["physics_steps_per_second"]
+        is None
+    )
     f7 = tmp_path / "fig7"
     argv = ["reproduce", "fig7", "--quick", "--episodes", "2", "--seeds", "0", "--workers", "1"]
     assert main([*argv, "--out", str(f7), "--quiet"]) == 0

@@ -4,13 +4,14 @@ A shared machine's speed drifts within a day, so a wall time alone does not say 
 change made a run faster. :func:`physics_speed` steps the nominal model from the ``grasp``
 keyframe (the ball held by contact, the controls fixed) for a fixed number of steps, so that
 every probe times the same physics; the pipeline probes before its first phase and after its
-last (``summary.json``'s ``timing.physics_steps_per_second``).
+last (``summary.json``'s ``timing.physics_steps_per_second``; in a resumed run, before the
+first phase of the segment that finished it).
 """
 
 from __future__ import annotations
 
 import statistics
-import time
+from time import perf_counter
 
 import mujoco
 
@@ -35,9 +36,9 @@ def physics_speed(steps: int = PROBE_STEPS, repeats: int = PROBE_REPEATS) -> flo
     try:
         for _ in range(repeats):
             backend.reset("grasp")
-            start = time.perf_counter()
+            start = perf_counter()
             mujoco.mj_step(backend.model, backend.data, nstep=steps)
-            rates.append(steps / (time.perf_counter() - start))
+            rates.append(steps / (perf_counter() - start))
     finally:
         backend.close()
     return statistics.median(rates)
