@@ -320,14 +320,11 @@ def _run_phases(
         randomized = evaluate_randomized(folder, cfg, options, saved, quiet=quiet, pool=pool)
     write_curves(folder, high_level, skill_records)
     phase_timing = read_phase_timing(folder)
+    speed = {"start": speed_at_start, "end": physics_speed()}
     summary = build_summary(
-        cfg, options, high_level, skill_records, randomized, phase_timing, wall_seconds=0.0
+        cfg, options, high_level, skill_records, randomized, phase_timing, speed, wall_seconds=0.0
     )  # the run's wall time, known only now that the phase timers are in the summary:
     # a killed segment's time counts up to its last checkpoint (the phase timers are saved)
-    summary["timing"]["physics_steps_per_second"] = {
-        "start": speed_at_start,
-        "end": physics_speed(),
-    }
     wall = max(spent + time.perf_counter() - t_start, phase_seconds(summary["timing"]))
     return {**summary, "wall_seconds": wall}
 

@@ -90,10 +90,12 @@ def _timing(
     train: OrientEpisodes,
     timing: Mapping[str, float],
     randomized_seconds: float,
+    physics_speed: Mapping[str, float],
 ) -> dict[str, Any]:
     """``summary.json``'s ``timing``: wall seconds per phase, low-level actions, gripper s.
     ``phase_timing``: the run folder's ``timing.json`` (the skills' and the freezing's;
-    ``freeze_seconds`` is None where options frozen by an earlier version were found)."""
+    ``freeze_seconds`` is None where options frozen by an earlier version were found);
+    ``physics_speed``: the machine's ``mj_step`` calls/s before and after the phases."""
     skills_steps = sum(int(r["env_steps"]) for r in skill_records.values())
     orient_steps = int(train.low_level_actions.sum())
     return {
@@ -109,6 +111,7 @@ def _timing(
         "control_period_s": CONTROL_PERIOD_S,
         "skills_gripper_seconds": skills_steps * CONTROL_PERIOD_S,
         "orient_gripper_seconds": orient_steps * CONTROL_PERIOD_S,
+        "physics_steps_per_second": dict(physics_speed),
     }
 
 
@@ -126,11 +129,13 @@ def build_summary(
     skill_records: Mapping[str, Any],
     randomized: tuple[dict[str, Any] | None, float],
     phase_timing: Mapping[str, Any],
+    physics_speed: Mapping[str, float],
     wall_seconds: float,
 ) -> dict[str, Any]:
     """``summary.json``: the greedy evaluation's headline numbers, how fast the high level
     learned, the skills' metrics and the timing (``wall_seconds``: the whole run's;
-    ``phase_timing``: the folder's ``timing.json``)."""
+    ``phase_timing``: the folder's ``timing.json``; ``physics_speed``: the machine's speed,
+    :mod:`~dexgrip.training.machine_speed`)."""
     agent, train, evaluation, checks, timing = high_level
     ev = evaluation.summary()
     return {
@@ -152,7 +157,7 @@ def build_summary(
         "options": {o.skill: o.source for o in options},
         "mirror_symmetry": bool(getattr(agent, "symmetries", ())),  # orient.symmetry applied
         "skills": _skill_summary(skill_records),
-        "timing": _timing(phase_timing, skill_records, train, timing, randomized[1]),
+        "timing": _timing(phase_timing, skill_records, train, timing, randomized[1], physics_speed),
         "seed": cfg.seed,
     }
 
