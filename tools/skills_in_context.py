@@ -2,7 +2,7 @@
 
 python tools/skills_in_context.py RUN [--episodes 60] [--explore 0.3] [--seed 4242]
                                  [--learned home_at_end=false ...] [--only SKILL ...]
-                                 [--observation VIEW]
+                                 [--observation VIEW] [--workers 1]
 
 ``RUN``: a run folder (its ``skills/`` and config), or a folder of ``SKILL.npz`` files as
 ``dexgrip train-skill --out`` writes them (with the default run config). For the gaits alone
@@ -17,8 +17,13 @@ paired difference of low-level actions per task with the sign test's one-sided p
 (``dexgrip.training.qualify.compare``). The learned options are frozen as today's
 ``dexgrip.training.freezing.learned_option`` freezes them (a run frozen before
 ``home_at_end`` ended them with ``--learned home_at_end=false --learned
-stop_at_home=true``), with the ``--learned`` changes; ``--observation`` is the view they
-are fed (default: the one each agent was trained on).
+stop_at_home=true``), with the ``--learned`` changes; ``--gait-stops`` gives each learned
+option the termination of its skill's hand-coded option instead (``GAIT_STOPS``, before the
+``--learned`` changes); ``--observation`` is the view they
+are fed (default: the one each agent was trained on). The tasks run in ``--workers``
+processes, and a task in which the gaits' trial never ran the skill's gait is taken from that
+trial (``dexgrip.training.qualify.TrialRun``): the figures are the same for any number of
+workers and the same as running every task.
 """
 
 from __future__ import annotations
@@ -37,8 +42,21 @@ from dexgrip.hierarchy import Option, OptionSet, hand_coded_option
 from dexgrip.hierarchy.options import skill_observation_mode
 from dexgrip.training.config import PipelineConfig
 from dexgrip.training.pipeline import load_run_config
-from dexgrip.training.qualify import compare, trial_in_context
+from dexgrip.training.qualify import Trial, TrialRun, compare, starts_alike
 from dexgrip.training.run_folder import RunFolderError
+from dexgrip.training.tasks import task_pool
+
+#: The :class:`Option` fields of a hand-coded option that ``--gait-stops`` copies.
+GAIT_STOPS = (
+    "max_steps",
+    "min_steps",
+    "until_state_change",
+    "quantum",
+    "stop_at_home",
+    "home_at_end",
+    "stop_on_top",
+    "stop_beside_top",
+)
 
 
 def learned(skills_dir: Path, skill: str, cfg: PipelineConfig, view: str | None) -> Option:
@@ -65,7 +83,13 @@ def main() -> None:
         "--only", action="append", choices=SKILLS, help="try only these skills (repeatable)"
     )
     parser.add_argument("--observation", choices=OPTION_VIEWS, help="the learned options' view")
+    parser.add_argument("--workers", type=int, default=1, help="processes that run the tasks")
+    parser.add_argument(
+        "--gait-stops", action="store_true", help="learned options end as their gaits do"
+    )
     args = parser.parse_args()
+    if args.workers < 1:
+        parser.error(f"--workers {args.workers} must be >= 1")
     changes = {}
     for item in args.learned:
         key, _, value = item.partition("=")
@@ -86,38 +110,55 @@ def main() -> None:
         "| paired difference | p fewer actions |"
     )
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
-    gaits = None
-    for name in ("gaits only", *(args.only or SKILLS)):
-        options = [
-            dataclasses.replace(learned(skills_dir, s, cfg, args.observation), **changes)
-            if s == name
-            else o
-            for s, o in zip(SKILLS, hand, strict=True)
-        ]
-        trial = trial_in_context(
-            OptionSet(options),
-            args.episodes,
-            seed=args.seed,
-            explore=args.explore,
-            env_kwargs=cfg.orient.margins(),
-        )
-        res = trial.episodes
-        label, own = name, "| | | | | |"
-        if gaits is None:
-            gaits = trial
-        else:
-            label, k = f"learned `{name}`", SKILLS.index(name)
-            runs, cmp = int(trial.runs[:, k].sum()), compare(trial, gaits, name)
-            per_run = trial.actions[:, k].sum() / runs if runs else float("nan")
-            own = (
-                f"| {runs} | {int(trial.drops[:, k].sum())} | {per_run:.1f} "
-                f"| {cmp.low_level_difference:+g} | {cmp.p_fewer_actions:.2f} |"
+    with task_pool(args.workers) as pool:
+
+        def trial(
+            options: list[Option], base: TrialRun | None = None, at: int | None = None
+        ) -> TrialRun:
+            return TrialRun(
+                OptionSet(options),
+                seed=args.seed,
+                explore=args.explore,
+                env_kwargs=cfg.orient.margins(),
+                pool=pool,
+                workers=args.workers,
+                base=base,
+                differs_at=at,
             )
-        print(
-            f"| {label} | {res.success.mean():.1%} | {int(res.drops.sum())} "
-            f"| {np.median(res.low_level_actions):g} {own}",
-            flush=True,
+
+        gaits = trial(hand)
+        row("gaits only", gaits.extend(args.episodes), None)
+        for name in args.only or SKILLS:
+            k = SKILLS.index(name)
+            option = learned(skills_dir, name, cfg, args.observation)
+            if args.gait_stops:
+                stops = {f: getattr(hand[k], f) for f in GAIT_STOPS}
+                option = dataclasses.replace(option, **stops)
+            option = dataclasses.replace(option, **changes)
+            options = [option if s == name else o for s, o in zip(SKILLS, hand, strict=True)]
+            shares = starts_alike(option, hand[k])
+            run = trial(options, gaits, k) if shares else trial(options)
+            row(name, run.extend(args.episodes), gaits.trial())
+
+
+def row(name: str, trial: Trial, gaits: Trial | None) -> None:
+    """Print one line of the table: ``trial`` (``name`` swapped in) against ``gaits``, or the
+    gaits alone where ``gaits`` is None."""
+    res = trial.episodes
+    label, own = name, "| | | | | |"
+    if gaits is not None:
+        label, k = f"learned `{name}`", SKILLS.index(name)
+        runs, cmp = int(trial.runs[:, k].sum()), compare(trial, gaits, name)
+        per_run = trial.actions[:, k].sum() / runs if runs else float("nan")
+        own = (
+            f"| {runs} | {int(trial.drops[:, k].sum())} | {per_run:.1f} "
+            f"| {cmp.low_level_difference:+g} | {cmp.p_fewer_actions:.2f} |"
         )
+    print(
+        f"| {label} | {res.success.mean():.1%} | {int(res.drops.sum())} "
+        f"| {np.median(res.low_level_actions):g} {own}",
+        flush=True,
+    )
 
 
 if __name__ == "__main__":
