@@ -2,7 +2,7 @@
 
 python tools/skills_in_context.py RUN [--episodes 60] [--explore 0.3] [--seed 4242]
                                  [--learned home_at_end=false ...] [--only SKILL ...]
-                                 [--observation VIEW] [--workers 1]
+                                 [--observation VIEW] [--gait-stops] [--workers 1]
 
 ``RUN``: a run folder (its ``skills/`` and config), or a folder of ``SKILL.npz`` files as
 ``dexgrip train-skill --out`` writes them (with the default run config). For the gaits alone
@@ -101,15 +101,20 @@ def main() -> None:
         cfg = load_run_config(args.run)
     except RunFolderError:  # a train-skill folder: its config.json is a skill's
         cfg = PipelineConfig()
-    overrides = dict(cfg.option)
-
-    hand = [hand_coded_option(s, **overrides) for s in SKILLS]
     print(
         f"| options | success | drops in {args.episodes} tasks | median low-level actions "
         "| runs of the skill | drops in its runs | low-level actions per run "
         "| paired difference | p fewer actions |"
     )
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    print_rows(args, cfg, skills_dir, changes)
+
+
+def print_rows(
+    args: argparse.Namespace, cfg: PipelineConfig, skills_dir: Path, changes: dict
+) -> None:
+    """The gaits' trial, then one trial per skill with its learned option swapped in."""
+    hand = [hand_coded_option(s, **cfg.option) for s in SKILLS]
     with task_pool(args.workers) as pool:
 
         def trial(
