@@ -39,7 +39,7 @@ from dexgrip.agents import load_agent
 from dexgrip.constants import SKILLS
 from dexgrip.envs.observations import OPTION_VIEWS
 from dexgrip.hierarchy import Option, OptionSet, hand_coded_option
-from dexgrip.hierarchy.options import skill_observation_mode
+from dexgrip.hierarchy.options import agent_view
 from dexgrip.training.config import PipelineConfig
 from dexgrip.training.pipeline import load_run_config
 from dexgrip.training.qualify import Trial, TrialRun, compare, starts_alike
@@ -63,7 +63,7 @@ def learned(skills_dir: Path, skill: str, cfg: PipelineConfig, view: str | None)
     """``skill``'s learned option as the pipeline freezes it, fed ``view`` if given, else the
     view its agent was trained on."""
     agent = load_agent(skills_dir / f"{skill}.npz")
-    view = view or skill_observation_mode(agent.observation_space)
+    view = view or agent_view(agent)
     return Option(skill, agent, **cfg.learned_option_kwargs(skill, observation=view))
 
 

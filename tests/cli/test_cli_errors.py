@@ -216,3 +216,35 @@ def test_hw_run_checks_the_policy_before_opening_the_bus(
     (opts / "manifest.json").write_text("{not json")
     line = cli_error(["hw", "run", *bus, "--options", str(opts), "--agent", str(skill_agent)])
     assert "corrupt manifest" in line
+
+
+def test_a_skill_agent_of_the_commanded_levels_is_run_on_them(tmp_path: Path) -> None:
+    """The commanded levels have the measured levels' space: the agent's label, or else its
+    record, gives the view; a record of a view the agent's space cannot be is refused."""
+    from dexgrip.agents import SarsaLambda
+    from dexgrip.cli._common import CliError, load_skill_policy
+    from dexgrip.hierarchy.options import SKILL_ACTION_SPACE, SKILL_OBSERVATION_SPACE
+    from dexgrip.training.skill_trainer import label_agent
+
+    def agent(name: str, view: str | None) -> Path:
+        a = SarsaLambda(
+            SKILL_OBSERVATION_SPACE, SKILL_ACTION_SPACE, alpha=0.1, gamma=0.9, epsilon=0.1
+        )
+        if view is not None:
+            label_agent(a, "lift", view)
+        (tmp_path / name).mkdir()
+        return a.save(tmp_path / name / "lift.npz")
+
+    def record(path: Path, view: str) -> None:
+        meta = {"skill": "lift", "config": {"observation": view}}
+        path.with_suffix(".json").write_text(json.dumps(meta))
+
+    assert load_skill_policy(agent("labelled", "commanded"), "lift")[1] == "commanded"
+    assert load_skill_policy(agent("plain", None), "lift")[1] == "measured"
+    old = agent("old", None)  # trained on the commanded levels before agents were labelled
+    record(old, "commanded")
+    assert load_skill_policy(old, "lift")[1] == "commanded"
+    wrong = agent("wrong", None)
+    record(wrong, "both")
+    with pytest.raises(CliError, match="says observation 'both'"):
+        load_skill_policy(wrong, "lift")

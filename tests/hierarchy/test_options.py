@@ -11,7 +11,7 @@ import pytest
 
 import dexgrip
 from dexgrip.agents import SarsaLambda
-from dexgrip.constants import actor_index
+from dexgrip.constants import N_ACTORS, actor_index
 from dexgrip.envs.actions import ActionMapping, action_to_pair
 from dexgrip.envs.levels import N_LEVELS
 from dexgrip.envs.scripted import SCRIPTS
@@ -362,3 +362,40 @@ def test_hand_coded_options_made_with_another_gait_are_refused(tmp_path: Path) -
     assert OptionSet.load(folder)[5].quantum == 6
     with pytest.raises(ValueError, match="twist_initiation='down' is not one of"):
         OptionSet.hand_coded(twist_initiation="down")
+
+
+def test_a_commanded_agent_is_fed_the_commanded_levels_and_keeps_its_view_when_saved(
+    tmp_path: Path,
+) -> None:
+    """The commanded levels have the measured levels' space, so the view is the agent's label:
+    an option of another view refuses the agent, and a saved set loads it with its view."""
+    from dexgrip.hierarchy.options import agent_view
+    from dexgrip.training.skill_trainer import label_agent
+
+    agent = SarsaLambda(
+        SKILL_OBSERVATION_SPACE, SKILL_ACTION_SPACE, alpha=0.1, gamma=0.9, epsilon=0.1
+    )
+    assert agent_view(agent) == "measured"  # unlabelled: its space says measured
+    label_agent(agent, "rotate_right", "commanded")
+    assert agent.labels == {"skill": "rotate_right", "observation": "commanded"}
+    assert agent_view(agent) == "commanded"
+    with pytest.raises(ValueError, match="trained on observation 'commanded'.*pass observation="):
+        Option("rotate_right", agent)
+    option = Option("rotate_right", agent, observation="commanded")
+    measured = np.arange(N_ACTORS) % N_LEVELS
+    commanded = (measured + 1) % N_LEVELS
+    seen = option.policy_observation(measured, {"levels": commanded})
+    np.testing.assert_array_equal(seen, commanded)
+    options = list(OptionSet.hand_coded())
+    options[5] = option
+    loaded = OptionSet.load(OptionSet(options).save(tmp_path / "opts"))
+    assert loaded[5].observation == "commanded"
+    assert loaded[5].policy.labels["observation"] == "commanded"
+    np.testing.assert_array_equal(
+        loaded[5].policy_observation(measured, {"levels": commanded}), commanded
+    )
+    measured_agent = SarsaLambda(
+        SKILL_OBSERVATION_SPACE, SKILL_ACTION_SPACE, alpha=0.1, gamma=0.9, epsilon=0.1
+    )
+    label_agent(measured_agent, "lift", "measured")  # a view its space tells: no label
+    assert measured_agent.labels == {"skill": "lift"}

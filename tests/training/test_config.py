@@ -107,11 +107,11 @@ def test_the_in_task_example_config_resolves() -> None:
     assert cfg.min_visits == 3
 
 
-def test_the_from_scratch_example_config_sets_each_skill_and_cannot_be_frozen() -> None:
+def test_the_from_scratch_example_config_sets_each_skill_and_a_run_can_freeze_it() -> None:
     from pathlib import Path
 
     from dexgrip.constants import SKILLS
-    from dexgrip.training.config import ConfigError, load_toml
+    from dexgrip.training.config import load_toml
     from dexgrip.training.pipeline import check_skills_freezable
 
     path = Path(__file__).resolve().parents[2] / "examples" / "from_scratch.toml"
@@ -121,8 +121,9 @@ def test_the_from_scratch_example_config_sets_each_skill_and_cannot_be_frozen() 
     assert views == {s: "both" if s == "lower" else "commanded" for s in SKILLS}
     assert q_init == {s: 0.0 if s in ("lift", "lower") else 30.0 for s in SKILLS}
     assert {cfg.skill_config(s).demo_episodes for s in SKILLS} == {0}
-    with pytest.raises(ConfigError, match="'commanded'"):  # as the file says: train-skill only
-        check_skills_freezable(cfg)
+    check_skills_freezable(cfg)  # the commanded view is an option's view too
+    kwargs = cfg.learned_option_kwargs("rotate_right")
+    assert kwargs["observation"] == "commanded"
 
 
 def test_the_quick_preset_is_a_config_and_its_layer_the_changed_keys() -> None:

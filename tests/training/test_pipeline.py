@@ -376,8 +376,10 @@ def test_skills_must_be_freezable_before_training() -> None:
     cfg = freezable_config(resolve({}), warn=warnings.append)
     check_skills_freezable(cfg)  # the defaults always end freezable (fallback: measured)
     assert not warnings or cfg.skill["observation"] == "measured"
-    with pytest.raises(ConfigError, match=r"skill\.observation = 'commanded'"):
-        freezable_config(resolve({"skill": {"observation": "commanded"}}))
+    commanded = {"skill": {"observation": "commanded"}}  # an option's view too
+    assert freezable_config(resolve(commanded)).skill["observation"] == "commanded"
+    with pytest.raises(ConfigError, match=r"observes 'commanded'"):  # no gait to follow on it
+        freezable_config(resolve({**commanded, "run": {"min_visits": 3}}))
 
 
 def test_min_visits_needs_learned_skills_that_see_the_commanded_levels() -> None:

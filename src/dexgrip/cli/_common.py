@@ -294,19 +294,19 @@ def load_skill_policy(agent: Path | None, skill: str) -> tuple[Any, str]:
     The skill and observation mode are read from ``SKILL.json`` beside the agent (a run's
     ``skills/``) or ``config.json`` in its folder (``train-skill``); a file trained for another
     skill, or one that is not a skill agent, is a :class:`CliError`. Without a record the mode
-    is inferred from the agent's observation space (26 values = ``"sensed"``, 24 = ``"both"``,
-    12 = ``"measured"``).
+    is inferred from the agent (``hierarchy.options.agent_view``: its label, else its space, 26
+    values = ``"sensed"``, 24 = ``"both"``, 12 = ``"measured"``).
     """
     if agent is None:
         from dexgrip.envs.scripted import HandCodedSkill  # (here: not with the parser)
 
         return HandCodedSkill(skill), "measured"
     from dexgrip.agents import load_agent
-    from dexgrip.hierarchy.options import SKILL_ACTION_SPACE, skill_observation_mode
+    from dexgrip.hierarchy.options import SKILL_ACTION_SPACE, SKILL_OBSERVATION_SPACES, agent_view
 
     require_file(agent, "agent file", "give a skill agent (.npz)")
     policy = load_agent(agent)
-    observes = skill_observation_mode(policy.observation_space)
+    observes = agent_view(policy)
     if observes is None or policy.action_space != SKILL_ACTION_SPACE:
         raise CliError(
             f"{agent} is not a skill agent (it acts on {policy.observation_space} with "
@@ -320,6 +320,11 @@ def load_skill_policy(agent: Path | None, skill: str) -> tuple[Any, str]:
         raise CliError(
             f"{agent} was trained for skill {trained_for!r} ({meta.name}), not {skill!r}; "
             f"pass --skill {trained_for} or that skill's agent"
+        )
+    if mode and mode != observes and policy.labels.get("observation") is None:
+        # an unlabelled agent of a view whose space is another's (saved before the label)
+        observes = (
+            mode if SKILL_OBSERVATION_SPACES.get(mode) == policy.observation_space else observes
         )
     if mode and mode != observes:
         raise CliError(

@@ -29,6 +29,7 @@ from gymnasium import spaces
 __all__ = [
     "AGENT_VIEWS",
     "COMMANDED_VIEWS",
+    "LABELLED_VIEWS",
     "LIFT_EDGES",
     "OPTION_VIEWS",
     "RATE_EDGES",
@@ -47,7 +48,10 @@ SKILL_ENV_OBS_MODES: tuple[str, ...] = ("discrete", "continuous")
 #: or ``"sensed"`` (``"both"`` then the ball's sensors binned by :func:`sensor_bins`, 26).
 AGENT_VIEWS: tuple[str, ...] = ("measured", "commanded", "both", "sensed")
 #: The views a frozen option (:class:`dexgrip.hierarchy.Option`) can feed its policy.
-OPTION_VIEWS: tuple[str, ...] = ("measured", "both", "sensed")
+OPTION_VIEWS: tuple[str, ...] = ("measured", "commanded", "both", "sensed")
+#: The views whose space is another's (12 levels, as ``"measured"``): a skill agent trained on
+#: one is labelled with it (``labels["observation"]``), since its space cannot tell.
+LABELLED_VIEWS: tuple[str, ...] = ("commanded",)
 #: The views whose values 12-23 are the commanded levels (a gait can be followed on them).
 COMMANDED_VIEWS: tuple[str, ...] = ("both", "sensed")
 #: Bin edges (m) of ``info["lift"]``, the IR height past the lifting threshold.

@@ -79,6 +79,7 @@ from dexgrip.envs.actions import N_ACTIONS
 from dexgrip.envs.levels import N_LEVELS
 from dexgrip.envs.observations import (
     COMMANDED_VIEWS,
+    LABELLED_VIEWS,
     OPTION_VIEWS,
     agent_observation,
     agent_observation_space,
@@ -129,14 +130,27 @@ SKILL_ACTION_SPACE = spaces.Discrete(N_ACTIONS)
 #: Observation mode -> the space a skill agent of that mode observes.
 SKILL_OBSERVATION_SPACES = {
     "measured": SKILL_OBSERVATION_SPACE,
+    "commanded": SKILL_OBSERVATION_SPACE,
     "both": SKILL_BOTH_OBSERVATION_SPACE,
     "sensed": SKILL_SENSED_OBSERVATION_SPACE,
 }
 
 
 def skill_observation_mode(space: Any) -> str | None:
-    """The observation mode of a skill agent observing ``space`` (None: not a skill's)."""
+    """The observation mode of a skill agent observing ``space`` (None: not a skill's); 12
+    levels are ``"measured"``, though a ``"commanded"`` agent has that space too
+    (:func:`agent_view`)."""
     return next((m for m, s in SKILL_OBSERVATION_SPACES.items() if s == space), None)
+
+
+def agent_view(agent: Any) -> str | None:
+    """The view a skill agent was trained on: its ``labels["observation"]`` (set for the views
+    whose space is another's, :data:`~dexgrip.envs.observations.LABELLED_VIEWS`), else the
+    one its observation space shows (:func:`skill_observation_mode`)."""
+    label = getattr(agent, "labels", {}).get("observation")
+    if label in LABELLED_VIEWS:
+        return str(label)
+    return skill_observation_mode(getattr(agent, "observation_space", None))
 
 
 class OptionSetError(ValueError):
@@ -193,8 +207,10 @@ class Option:
             by a few degrees: a target near a quadrant's diagonal crosses it on them, and a
             stop there would hand the same state back.
         observation: what the policy sees: ``"measured"`` (12 measured levels, the paper's
-            state), ``"both"`` (measured then commanded levels, 24 values) or ``"sensed"``
-            (those and the ball's IR lift and IMU rate, binned, 26 values).
+            state), ``"commanded"`` (the 12 commanded levels alone), ``"both"`` (measured
+            then commanded levels, 24 values) or ``"sensed"`` (those and the ball's IR lift
+            and IMU rate, binned, 26 values). An agent labelled with the view it was trained
+            on (``labels["observation"]``) must be given that view.
         min_visits: 0: a learned policy takes its greedy action. N >= 1: safe improvement over
             the skill's gait (:mod:`dexgrip.hierarchy.conservative`): the gait's action unless
             the agent took it at least N times in that state while learning, else the
@@ -265,6 +281,12 @@ class Option:
             raise ValueError(
                 f"option {self.skill}: observation={self.observation!r} is not one of "
                 f"{OPTION_VIEWS}"
+            )
+        trained_on = getattr(self.policy, "labels", {}).get("observation")
+        if isinstance(self.policy, BaseAgent) and trained_on not in (None, self.observation):
+            raise ValueError(
+                f"option {self.skill}: its agent was trained on observation {trained_on!r}, "
+                f"not {self.observation!r}; pass observation={trained_on!r}"
             )
         space = self.policy.observation_space if isinstance(self.policy, BaseAgent) else None
         if space is not None and space != SKILL_OBSERVATION_SPACES[self.observation]:

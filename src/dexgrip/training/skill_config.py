@@ -33,6 +33,7 @@ __all__ = [
     "OBJECTIVES",
     "SKILL_OBJECTIVE_KEYS",
     "TASK_DEFAULTS",
+    "TASK_VIEWS",
     "SkillTrainingConfig",
     "default_config",
 ]
@@ -52,6 +53,9 @@ MAX_EPISODE_STEPS = 100
 #: What a skill learns to do: ``"skill"`` (reward (1) with its shaping, on the varied starts)
 #: or ``"task"`` (as its option, inside the task, on the task's cost; :mod:`.in_task`).
 OBJECTIVES = ("skill", "task")
+#: The views a skill can learn in the task with (``objective = "task"``): the options' views
+#: but the commanded levels alone, which that objective has not been tried with.
+TASK_VIEWS: tuple[str, ...] = tuple(v for v in OPTION_VIEWS if v != "commanded")
 #: The skills that can learn in the task. ``lower`` is chosen there only at random, and every
 #: run of it costs a re-lift: its task objective is not to lower.
 IN_TASK_SKILLS = tuple(s for s in SKILLS if s != "lower")
@@ -202,9 +206,9 @@ class SkillTrainingConfig:
                 "objective='task' demonstrates the gait as the option in the task; a dataset "
                 f"({self.demo_dataset!r}) holds skill episodes: set demo_dataset to None"
             )
-        if self.objective == "task" and self.observation not in OPTION_VIEWS:
+        if self.objective == "task" and self.observation not in TASK_VIEWS:
             raise ValueError(
-                f"objective='task' learns as an option, which sees {OPTION_VIEWS}, not "
+                f"objective='task' learns as an option seeing one of {TASK_VIEWS}, not "
                 f"observation={self.observation!r}; set observation='both'"
             )
         if self.trace not in TRACE_KINDS:

@@ -22,7 +22,8 @@ import gymnasium as gym
 from tqdm.auto import tqdm
 
 from dexgrip._atomic import atomic_write_json
-from dexgrip.agents import TabularAgent, load_agent
+from dexgrip.agents import BaseAgent, TabularAgent, load_agent
+from dexgrip.envs.observations import LABELLED_VIEWS
 from dexgrip.envs.scripted import HandCodedSkill
 from dexgrip.envs.skills import skill_spec
 from dexgrip.hierarchy.options import SKILL_ACTION_SPACE
@@ -181,7 +182,7 @@ def train_skill(
         return _train_in_task(skill, cfg, callback)
     env = make_skill_env(skill, **cfg.env_kwargs(), env_kwargs=env_kwargs)
     agent = make_agent(env, cfg)
-    agent.labels["skill"] = skill  # saved with it: an option set checks it is used for this skill
+    label_agent(agent, skill, cfg.observation)
     t0 = time.perf_counter()
     try:
         demo = _seed_demonstrations(agent, env, skill, cfg)
@@ -195,6 +196,14 @@ def train_skill(
     return SkillResult(skill, agent, res, wall, cfg, env_steps=steps, demo=demo)
 
 
+def label_agent(agent: BaseAgent, skill: str, observation: str) -> None:
+    """Label ``agent`` (saved with it) with its ``skill``, which an option set checks, and
+    with its ``observation`` where its space does not tell the view (``LABELLED_VIEWS``)."""
+    agent.labels["skill"] = skill
+    if observation in LABELLED_VIEWS:
+        agent.labels["observation"] = observation
+
+
 def _train_in_task(
     skill: str,
     cfg: SkillTrainingConfig,
@@ -202,7 +211,7 @@ def _train_in_task(
 ) -> SkillResult:
     """Train ``skill`` as its option inside the task (``cfg.objective == "task"``)."""
     agent = agent_for_spaces(task_option_space(cfg.observation), SKILL_ACTION_SPACE, cfg)
-    agent.labels["skill"] = skill
+    label_agent(agent, skill, cfg.observation)
     option = task_option_kwargs(skill, cfg.observation)
     t0 = time.perf_counter()
     cost = measure_cost_to_go(cfg.cost_tasks, seed=cfg.seed + COST_SEED_OFFSET)
