@@ -22,6 +22,7 @@ from dexgrip.hierarchy import OptionSet, hand_coded_option
 from dexgrip.training.freezing import QUALIFY_SEED_OFFSET, learned_option
 from dexgrip.training.pipeline import load_run_config
 from dexgrip.training.qualify import qualify_options
+from dexgrip.training.run_folder import RunFolderError
 
 
 def main() -> None:
@@ -36,7 +37,15 @@ def main() -> None:
         parser.error(
             f"{args.run}/skills/{args.skill}.npz is missing: give a run with learned skills"
         )
-    cfg = load_run_config(args.run)
+    try:
+        cfg = load_run_config(args.run)
+    except RunFolderError as exc:
+        parser.error(f"{exc} (give a folder that dexgrip run made)")
+    if cfg.qualify_episodes < 1:
+        parser.error(
+            f"{args.run} qualifies in {cfg.qualify_episodes} tasks: give a run whose "
+            "run.qualify_episodes is at least 1"
+        )
     options = [
         learned_option(args.run / "skills", s, cfg)
         if s == args.skill

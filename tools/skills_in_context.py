@@ -36,6 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from dexgrip.agents import load_agent
+from dexgrip.cli._common import skill_record
 from dexgrip.constants import SKILLS
 from dexgrip.envs.observations import OPTION_VIEWS
 from dexgrip.hierarchy import Option, OptionSet, hand_coded_option
@@ -61,9 +62,14 @@ GAIT_STOPS = (
 
 def learned(skills_dir: Path, skill: str, cfg: PipelineConfig, view: str | None) -> Option:
     """``skill``'s learned option as the pipeline freezes it, fed ``view`` if given, else the
-    view its agent was trained on."""
-    agent = load_agent(skills_dir / f"{skill}.npz")
-    view = view or agent_view(agent)
+    view its agent was trained on: the one its record says (``SKILL.json`` or the folder's
+    ``config.json``), else its label or space (an unlabelled agent of the commanded levels has
+    the measured levels' space)."""
+    path = skills_dir / f"{skill}.npz"
+    agent = load_agent(path)
+    found = skill_record(path)
+    recorded = str(found[1]["config"]["observation"]) if found is not None else None
+    view = view or recorded or agent_view(agent)
     return Option(skill, agent, **cfg.learned_option_kwargs(skill, observation=view))
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import replace
+from pathlib import Path
 
 import pytest
 
@@ -143,3 +144,24 @@ def test_the_written_toml_reads_back_with_ranges_and_schedules() -> None:
     text = dump_toml(cfg.layer(), "a\nheader")
     assert text.startswith("# a\n# header\n")
     assert resolve(tomllib.loads(text)) == cfg
+
+
+def test_a_skill_trained_on_the_commanded_levels_is_saved_with_its_view(tmp_path: Path) -> None:
+    """Its space is the measured levels': the label is what tells an option its view."""
+    from dexgrip.agents import load_agent
+    from dexgrip.hierarchy import Option
+    from dexgrip.training.skill_config import default_config
+    from dexgrip.training.skill_trainer import train_skill
+
+    views = {}
+    for view in ("commanded", "measured"):
+        cfg = default_config(
+            "lift", observation=view, demo_episodes=0, episodes=1, max_actions=None
+        )
+        res = train_skill("lift", cfg)
+        views[view] = load_agent(res.agent.save(tmp_path / f"{view}.npz")).labels
+    assert views == {"commanded": {"skill": "lift", "observation": "commanded"},
+                     "measured": {"skill": "lift"}}  # fmt: skip
+    agent = load_agent(tmp_path / "commanded.npz")
+    with pytest.raises(ValueError, match="pass observation='commanded'"):
+        Option("lift", agent)

@@ -327,8 +327,13 @@ def load_skill_policy(agent: Path | None, skill: str) -> tuple[Any, str]:
             mode if SKILL_OBSERVATION_SPACES.get(mode) == policy.observation_space else observes
         )
     if mode and mode != observes:
+        what = (
+            f"is labelled {observes!r}"
+            if policy.labels.get("observation")
+            else (f"observes {policy.observation_space}")
+        )
         raise CliError(
-            f"{meta} says observation {mode!r}, but {agent.name} observes "
-            f"{policy.observation_space}; the record does not belong to this agent"
+            f"{meta} says observation {mode!r}, but {agent.name} {what}; the record does not "
+            "belong to this agent"
         )
     return policy, observes

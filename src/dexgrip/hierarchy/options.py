@@ -368,7 +368,8 @@ class Option:
 
     def policy_observation(self, obs: np.ndarray, info: Mapping[str, Any]) -> np.ndarray:
         """What the frozen policy is fed from a step's ``obs`` and ``info``: measured levels,
-        measured + commanded, or those and the ball's sensors, binned (``"sensed"``)."""
+        commanded levels, measured + commanded, or those and the ball's sensors, binned
+        (``"sensed"``)."""
         return agent_observation(obs, info, self.observation)
 
     def can_start(self, held: bool, on_top: bool = False) -> bool:

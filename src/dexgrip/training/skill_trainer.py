@@ -58,6 +58,7 @@ __all__ = [
     "SKILL_COLUMNS",
     "SkillBars",
     "SkillResult",
+    "label_agent",
     "make_agent",
     "run_skill_jobs",
     "skill_record",
