@@ -5,7 +5,7 @@ qualification would judge it were it the first learned option tried.
 
 ``RUN``: a run folder with learned skills (its ``skills/`` and config). The option is frozen
 as the pipeline freezes it (``dexgrip.training.freezing.learned_option``) and judged by
-``dexgrip.training.qualify.qualify_options`` with the run's qualification settings: its
+``dexgrip.training.freezing.qualify_as_configured``, the run's qualification settings: its
 episodes and confirming episodes, its seed (``run.seed`` + ``QUALIFY_SEED_OFFSET``), and
 drawn grippers where ``randomize.qualify`` is on. The skill's own screen
 (``screen_skill``) is not applied. Prints the verdict and a Markdown row per stage, as
@@ -19,9 +19,8 @@ from pathlib import Path
 
 from dexgrip.constants import SKILLS
 from dexgrip.hierarchy import OptionSet, hand_coded_option
-from dexgrip.training.freezing import QUALIFY_SEED_OFFSET, learned_option
+from dexgrip.training.freezing import learned_option, qualify_as_configured
 from dexgrip.training.pipeline import load_run_config
-from dexgrip.training.qualify import qualify_options
 from dexgrip.training.run_folder import RunFolderError
 
 
@@ -52,16 +51,7 @@ def main() -> None:
         else hand_coded_option(s, **cfg.option)
         for s in SKILLS
     ]
-    _, report = qualify_options(
-        OptionSet(options),
-        episodes=cfg.qualify_episodes,
-        confirm_episodes=cfg.qualify_confirm_episodes,
-        seed=cfg.seed + QUALIFY_SEED_OFFSET,
-        env_kwargs=cfg.orient.margins(),
-        hand_overrides=dict(cfg.option),
-        workers=args.workers,
-        randomized=cfg.randomized_world() if cfg.randomize.qualify else None,
-    )
+    _, report = qualify_as_configured(OptionSet(options), cfg, workers=args.workers)
     (verdict,) = report
     print(f"{args.skill}: {'kept' if verdict.kept_learned else 'not kept'} ({verdict.reason})")
     print(

@@ -62,14 +62,13 @@ GAIT_STOPS = (
 
 def learned(skills_dir: Path, skill: str, cfg: PipelineConfig, view: str | None) -> Option:
     """``skill``'s learned option as the pipeline freezes it, fed ``view`` if given, else the
-    view its agent was trained on: the one its record says (``SKILL.json`` or the folder's
-    ``config.json``), else its label or space (an unlabelled agent of the commanded levels has
-    the measured levels' space)."""
+    view its agent was trained on (``agent_view``: its label, else its record, ``SKILL.json`` or
+    the folder's ``config.json``, else its space)."""
     path = skills_dir / f"{skill}.npz"
     agent = load_agent(path)
     found = skill_record(path)
     recorded = str(found[1]["config"]["observation"]) if found is not None else None
-    view = view or recorded or agent_view(agent)
+    view = view or agent_view(agent, recorded)
     return Option(skill, agent, **cfg.learned_option_kwargs(skill, observation=view))
 
 

@@ -302,7 +302,7 @@ def load_skill_policy(agent: Path | None, skill: str) -> tuple[Any, str]:
 
         return HandCodedSkill(skill), "measured"
     from dexgrip.agents import load_agent
-    from dexgrip.hierarchy.options import SKILL_ACTION_SPACE, SKILL_OBSERVATION_SPACES, agent_view
+    from dexgrip.hierarchy.options import SKILL_ACTION_SPACE, agent_view
 
     require_file(agent, "agent file", "give a skill agent (.npz)")
     policy = load_agent(agent)
@@ -321,11 +321,7 @@ def load_skill_policy(agent: Path | None, skill: str) -> tuple[Any, str]:
             f"{agent} was trained for skill {trained_for!r} ({meta.name}), not {skill!r}; "
             f"pass --skill {trained_for} or that skill's agent"
         )
-    if mode and mode != observes and policy.labels.get("observation") is None:
-        # an unlabelled agent of a view whose space is another's (saved before the label)
-        observes = (
-            mode if SKILL_OBSERVATION_SPACES.get(mode) == policy.observation_space else observes
-        )
+    observes = agent_view(policy, recorded=mode or None) or observes
     if mode and mode != observes:
         what = (
             f"is labelled {observes!r}"

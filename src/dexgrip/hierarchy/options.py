@@ -143,14 +143,18 @@ def skill_observation_mode(space: Any) -> str | None:
     return next((m for m, s in SKILL_OBSERVATION_SPACES.items() if s == space), None)
 
 
-def agent_view(agent: Any) -> str | None:
+def agent_view(agent: Any, recorded: str | None = None) -> str | None:
     """The view a skill agent was trained on: its ``labels["observation"]`` (set for the views
-    whose space is another's, :data:`~dexgrip.envs.observations.LABELLED_VIEWS`), else the
-    one its observation space shows (:func:`skill_observation_mode`)."""
+    whose space is another's, :data:`~dexgrip.envs.observations.LABELLED_VIEWS`), else
+    ``recorded`` (the skill's record, for an agent saved before the label) where its space is
+    the agent's, else the one its observation space shows (:func:`skill_observation_mode`)."""
     label = getattr(agent, "labels", {}).get("observation")
     if label in LABELLED_VIEWS:
         return str(label)
-    return skill_observation_mode(getattr(agent, "observation_space", None))
+    space = getattr(agent, "observation_space", None)
+    if recorded is not None and SKILL_OBSERVATION_SPACES.get(recorded) == space:
+        return recorded
+    return skill_observation_mode(space)
 
 
 class OptionSetError(ValueError):

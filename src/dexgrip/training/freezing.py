@@ -25,6 +25,7 @@ __all__ = [
     "QUALIFY_SEED_OFFSET",
     "freeze_options",
     "learned_option",
+    "qualify_as_configured",
     "screen_skill",
 ]
 
@@ -145,15 +146,24 @@ def _qualified(folder: RunFolder, opts: OptionSet, cfg: PipelineConfig) -> Optio
     task and worse on none (:func:`~dexgrip.training.qualify.qualify_options`), after
     :func:`screen_skill`; the report goes to ``options/qualification.json``."""
     candidates, rejected = _screened(folder, opts, cfg)
-    chosen, report = qualify_options(
-        candidates,
+    chosen, report = qualify_as_configured(candidates, cfg)
+    _write_report(folder, cfg, rejected, report)
+    return chosen
+
+
+def qualify_as_configured(
+    options: OptionSet, cfg: PipelineConfig, workers: int | None = None
+) -> tuple[OptionSet, list[Qualification]]:
+    """:func:`~dexgrip.training.qualify.qualify_options` of ``options`` with the run config's
+    qualification: its episodes, seed (``seed + QUALIFY_SEED_OFFSET``), margins, ``[option]``,
+    drawn grippers where ``randomize.qualify`` is on, in ``workers`` (default the run's)."""
+    return qualify_options(
+        options,
         episodes=cfg.qualify_episodes,
         confirm_episodes=cfg.qualify_confirm_episodes,
         seed=cfg.seed + QUALIFY_SEED_OFFSET,
         env_kwargs=cfg.orient.margins(),
         hand_overrides=dict(cfg.option),
-        workers=cfg.workers,
+        workers=cfg.workers if workers is None else workers,
         randomized=cfg.randomized_world() if cfg.randomize.qualify else None,
     )
-    _write_report(folder, cfg, rejected, report)
-    return chosen
